@@ -103,25 +103,32 @@ def _face_divergence(phi: Array, axis: int) -> Array:
 
 
 def _internal(u: Array, ndim_mom: int) -> Array:
-    """rho e of stacked extensive states (m, m u components, m E) (times the cell volume)."""
+    """rho e of stacked extensive states (m, m u components, m E) (times the cell volume). Empty cells (the
+    zero fill beyond the array) give 0, not 0/0: the callers mask them, but a NaN there poisons the gradient."""
     m, mom, e = u[0], u[1 : 1 + ndim_mom], u[1 + ndim_mom]
-    return e - 0.5 * jnp.sum(mom**2, axis=0) / m
+    return e - 0.5 * jnp.sum(mom**2, axis=0) / jnp.where(m > 0.0, m, 1.0)
 
 
 def _admissible_fraction(base: Array, push: Array, n_mom: int, bounds=None) -> Array:
     """Largest c in [0, 1] (secant bound) with base + c push keeping rho and rho e above EPS of base's
     (and the mass within `bounds` = (lo, hi) when given)."""
+    # Every quotient divides by where(used, x, 1): a tiny floor such as max(x, 1e-300) keeps the forward pass
+    # finite but its derivative 1 / x^2 overflows, and 0 * inf in the unused branch is a NaN gradient.
     rho0, rhov = base[0], push[0]
-    c_rho = jnp.where(rhov < 0.0, jnp.clip((1.0 - EPS) * rho0 / jnp.maximum(-rhov, 1e-300), 0.0, 1.0), 1.0)
+    neg = rhov < 0.0
+    c_rho = jnp.where(neg, jnp.clip((1.0 - EPS) * rho0 / jnp.where(neg, -rhov, 1.0), 0.0, 1.0), 1.0)
     if bounds is not None:
         lo, hi = bounds
-        room = jnp.where(rhov < 0.0, rho0 - lo, hi - rho0)
-        c_rho = jnp.minimum(c_rho, jnp.clip(room / jnp.maximum(jnp.abs(rhov), 1e-300), 0.0, 1.0))
+        room = jnp.where(neg, rho0 - lo, hi - rho0)
+        moves = rhov != 0.0
+        c_room = jnp.clip(room / jnp.where(moves, jnp.abs(rhov), 1.0), 0.0, 1.0)
+        c_rho = jnp.minimum(c_rho, jnp.where(moves, c_room, 1.0))
     g0 = (1.0 - EPS) * _internal(base, n_mom)
     end = base + c_rho * push
     g1 = _internal(end, n_mom) - EPS * _internal(base, n_mom)
-    secant = g0 / jnp.maximum(g0 - g1, 1e-300)
-    c_e = jnp.where(g1 >= 0.0, 1.0, jnp.clip(secant, 0.0, 1.0))
+    cut = (g1 < 0.0) & (g0 - g1 > 0.0)
+    secant = g0 / jnp.where(cut, g0 - g1, 1.0)
+    c_e = jnp.where(cut, jnp.clip(secant, 0.0, 1.0), 1.0)
     ok = (rho0 > 0.0) & (g0 > 0.0)
     return jnp.where(ok, c_rho * c_e, 0.0)
 

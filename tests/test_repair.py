@@ -1,5 +1,6 @@
 """Conservative repair of particles that the update left below the internal-energy floor (repair.py)."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 from pgamr_jax import load_config
 from pgamr_jax.limiting import PositiveRemesher
 from pgamr_jax.repair import FLOOR, _collide, internal_energy, repair_particles
-from pgamr_jax.runner import REMESHERS, run
+from pgamr_jax.runner import REMESHERS, build, run
 
 
 def _particles(shape, seed):
@@ -130,3 +131,41 @@ def test_runs_that_need_the_repair(preset, overrides, monkeypatch):
     kernel = cfg.numerics.kernel
     monkeypatch.setitem(REMESHERS, kernel, PositiveRemesher(bounded=REMESHERS[kernel].bounded, repair_particles=False))
     assert run(cfg).failure is not None
+
+
+def _two_leblanc_steps(kernel):
+    """A weighted pressure after two LeBlanc steps (N = 100, cfl 0.4 of the initial state) as a function of
+    c_q; the repair acts in both (without it the state goes unphysical at step 1)."""
+    problem = build(load_config("leblanc", ["grid.n=[100]", f'numerics.kernel="{kernel}"']))
+    solver, state = problem.solver, problem.initial
+    dt = 0.4 * float(solver.stable_dt(problem.params, state))
+    x = np.asarray(solver.geometry.centres(0))[0]
+    w = jnp.asarray(np.exp(-(((x - 4.5) / 0.9) ** 2)))
+
+    @jax.jit
+    def f(c_q):
+        params = eqx.tree_at(lambda p: p.c_q, problem.params, c_q)
+        s = state
+        for i in range(2):
+            s, _ = solver.step(params, s, i * dt, dt)
+        return jnp.sum(w * s.pressure(params))
+
+    return f
+
+
+def test_gradient_through_steps_with_the_repair_matches_finite_differences():
+    """mp4_positive: jax.grad through two steps of remeshing, flux correction and repair agrees with central
+    differences (measured 5e-10 relative)."""
+    f = _two_leblanc_steps("mp4_positive")
+    h = 1e-5
+    fd = (float(f(1.0 + h)) - float(f(1.0 - h))) / (2 * h)
+    assert abs(float(jax.grad(f)(1.0)) - fd) <= 1e-6 * abs(fd)
+
+
+def test_gradient_through_the_bounded_remesh_is_finite():
+    """The local bounds make discrete choices that round-off can flip differently in the compiled forward and
+    gradient programs (a stage density 33 % apart between eager and compiled evaluation, measured), so their
+    gradients are those of a nearby branch: here 0.9 % (mp4_limited_mapped) and 1.9 % (mp4_limited) off central
+    differences, up to 30 % with the hat base alone (measured). They are finite: the flux correction's quotients
+    gave NaN gradients before they divided by where(used, x, 1)."""
+    assert np.isfinite(float(jax.grad(_two_leblanc_steps("mp4_limited_mapped"))(1.0)))
