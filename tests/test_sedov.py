@@ -177,7 +177,7 @@ def test_deposit_puts_e0_in_the_domain():
 def test_radial_sedov_at_n100(k, l1, shock):
     """mp4_limited_mapped, N = 100 (dr = 0.012), t = 1: reaches t_end (so rho > 0, p >= 0); mass and energy
     kept to round-off; L1(rho) and shock radius against the exact solution (measured: L1 0.108, 0.158, 0.265;
-    shock 0.016, 0.042, 0.044 too far out, 1.3 to 3.7 cells; N = 400 gives L1 0.0264, 0.0654, 0.128 and
+    shock 0.016, 0.042, 0.044 too far out, 1.3 to 3.7 cells; N = 400 gives L1 0.0262, 0.0654, 0.128 and
     0.001, 0.009, 0.011)."""
     preset = {1: "sedov_planar", 2: "sedov_cylindrical", 3: "sedov_spherical"}[k]
     cfg = load_config(preset, ["grid.n=[100]"])
