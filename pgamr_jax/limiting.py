@@ -103,7 +103,8 @@ def _face_divergence(phi: Array, axis: int) -> Array:
 
 
 def _internal(u: Array, ndim_mom: int) -> Array:
-    """rho e of stacked extensive states (m, m u components, m E) (times the cell volume)."""
+    """rho e of stacked extensive states (m, m u components, m E) (times the cell volume). Empty cells (the
+    zero fill beyond the array) give 0, not 0/0: the callers mask them, but a NaN there poisons the gradient."""
     m, mom, e = u[0], u[1 : 1 + ndim_mom], u[1 + ndim_mom]
     # m <= 0 only in the zero-filled edge of a shifted array, where the caller discards the result; dividing by
     # it there would still put 0 * nan into the gradient.
@@ -125,6 +126,8 @@ def _capped_ratio(num: Array, den: Array) -> Array:
 def admissible_fraction(base: Array, push: Array, n_mom: int, bounds=None) -> Array:
     """Largest c in [0, 1] (secant bound) with base + c push keeping rho and rho e above EPS of base's
     (and the mass within `bounds` = (lo, hi) when given)."""
+    # Every quotient divides by where(used, x, 1): a tiny floor such as max(x, 1e-300) keeps the forward pass
+    # finite but its derivative 1 / x^2 overflows, and 0 * inf in the unused branch is a NaN gradient.
     rho0, rhov = base[0], push[0]
     c_rho = jnp.where(rhov < 0.0, _capped_ratio((1.0 - EPS) * rho0, -rhov), 1.0)
     if bounds is not None:
