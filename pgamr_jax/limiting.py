@@ -34,7 +34,18 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
-from .remesh import AbstractRemesher, _symmetric_sum, _terms, kernel_weights, remesh, shift
+from .operators import component_sum
+from .remesh import (
+    AbstractRemesher,
+    Weights,
+    _symmetric_sum,
+    _terms,
+    kernel_weights,
+    pad_grid,
+    remesh,
+    shift,
+    window,
+)
 from .repair import repair_particles
 
 EPS = 0.01
@@ -57,24 +68,37 @@ Toro 3-4, but it changes cell masses at rest where volumes vary) or the hat (ide
 but too weak alone for 123 and Toro 3-4, measured)."""
 
 
-def _weights(lam: Array, base: str | tuple[str, ...] = "bspline") -> tuple[Array, Array]:
-    """M'4 and base-kernel weights on M'4's five shifts (a narrower kernel's are zero at the ends); `base` may
-    name one kernel per axis (a product of non-negative kernels is non-negative)."""
+def _weights(lam: Array, base: str | tuple[str, ...] = "bspline") -> tuple[Weights, Weights]:
+    """M'4 and base-kernel weights on M'4's five shifts (a narrower kernel's are zero at the ends), on the grid
+    padded by M'4's radius (see `remesh.kernel_weights`); `base` may name one kernel per axis (a product of
+    non-negative kernels is non-negative)."""
     ndim = lam.shape[0]
     names = (base,) * ndim if isinstance(base, str) else base
     sharp = kernel_weights(MPrime4(), lam)
-    low = jnp.stack([jnp.stack([LOW_ORDER[names[a]](s - lam[a]) for s in MPrime4().shifts()]) for a in range(ndim)])
+    r = MPrime4().radius
+    lam_pad = jnp.pad(lam, [(0, 0)] + [(r, r)] * ndim)
+    low = tuple(tuple(LOW_ORDER[names[a]](s - lam_pad[a]) for s in MPrime4().shifts()) for a in range(ndim))
     return sharp, jax.lax.optimization_barrier(low)
 
 
-def _fluxes(w_sharp: Array, w_smooth: Array, q: Array) -> list[Array]:
-    ndim = w_sharp.shape[0]
+def _fluxes(w_sharp: Weights, w_smooth: Weights, q: Array) -> list[Array]:
+    ndim = len(w_sharp)
     if ndim > 2:
         raise NotImplementedError("the symmetric flux decomposition is written for 1D and 2D grids")
     lead = q.ndim - ndim
+    r = MPrime4().radius
     # face weights f(s + 1/2), s = -2..1: minus the cumulative sum over shifts <= s of (M'4 - B)
-    face = -jnp.cumsum(w_sharp - w_smooth, axis=1)[:, :4]
-    mean = 0.5 * (w_sharp + w_smooth)
+    face, mean = [], []
+    for b in range(ndim):
+        run, fb = None, []
+        for k in range(2 * r):
+            d = w_sharp[b][k] - w_smooth[b][k]
+            run = d if run is None else run + d
+            fb.append(-run)
+        face.append(tuple(fb))
+        mean.append(tuple(0.5 * (w_sharp[b][k] + w_smooth[b][k]) for k in range(2 * r + 1)))
+    face, mean = jax.lax.optimization_barrier((tuple(face), tuple(mean)))
+    q_pad = pad_grid(q, r, lead)
     fluxes = []
     for a in range(ndim):
         ranges = [range(-2, 2) if b == a else range(-2, 3) for b in range(ndim)]
@@ -82,9 +106,9 @@ def _fluxes(w_sharp: Array, w_smooth: Array, q: Array) -> list[Array]:
         for key in itertools.product(*ranges):
             w = None
             for b in range(ndim):
-                wb = face[b, key[b] + 2] if b == a else mean[b, key[b] + 2]
+                wb = window((face if b == a else mean)[b][key[b] + r], key, 0, r)
                 w = wb if w is None else w * wb
-            terms[key] = shift(w * q, key, lead)
+            terms[key] = w * window(q_pad, key, lead, r)
         fluxes.append(_sum(terms, a))
     return fluxes
 
@@ -105,7 +129,7 @@ def _face_divergence(phi: Array, axis: int) -> Array:
 def _internal(u: Array, ndim_mom: int) -> Array:
     """rho e of stacked extensive states (m, m u components, m E) (times the cell volume)."""
     m, mom, e = u[0], u[1 : 1 + ndim_mom], u[1 + ndim_mom]
-    return e - 0.5 * jnp.sum(mom**2, axis=0) / m
+    return e - 0.5 * component_sum(mom**2) / m
 
 
 def admissible_fraction(base: Array, push: Array, n_mom: int, bounds=None) -> Array:

@@ -11,6 +11,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Real
 
+from .operators import component_sum
+
 VISCOSITY_RADIUS = 1
 """q uses div u (one centred difference) before grad(p + q) differentiates it again."""
 
@@ -35,13 +37,13 @@ class Params(eqx.Module):
 
 def pressure(params: Params, rho, mom, ener):
     """p = (gamma - 1) (rho E - |rho u|^2 / (2 rho))."""
-    kinetic = 0.5 * jnp.sum(mom**2, axis=0) / rho
+    kinetic = 0.5 * component_sum(mom**2) / rho
     return (params.gamma - 1.0) * (ener - kinetic)
 
 
 def total_energy(params: Params, rho, u, p):
     """Total energy per volume rho E from primitives."""
-    return p / (params.gamma - 1.0) + 0.5 * rho * jnp.sum(u**2, axis=0)
+    return p / (params.gamma - 1.0) + 0.5 * rho * component_sum(u**2)
 
 
 def sound_speed(params: Params, rho, p):

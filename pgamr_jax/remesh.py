@@ -52,27 +52,64 @@ def _symmetric_sum(terms: dict[tuple[int, ...], Array]) -> Array:
     return total
 
 
-def kernel_weights(kernel: AbstractKernel, lam: Float[Array, " d *grid"]) -> Float[Array, " d k *grid"]:
-    """W(s - lam) per axis and shift, materialised once (an optimisation barrier stops XLA from recomputing
-    the kernel polynomials inside every one of the (2R + 1)^d terms that use them: 4-7x faster)."""
-    w = jnp.stack([jnp.stack([kernel(s - lam[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
-    return jax.lax.optimization_barrier(w)
+Weights = tuple[tuple[Array, ...], ...]
+"""W(s - lam) per axis (outer) and per shift s = -R .. R (inner), each on the grid padded by R."""
 
 
-def _terms(kernel: AbstractKernel, w: Array, q: Array, sign: int) -> dict[tuple[int, ...], Array]:
-    """The weighted, shifted terms of remeshing (sign +1) or interpolation (sign -1), keyed by shift."""
-    ndim = w.shape[0]
+def kernel_weights(kernel: AbstractKernel, lam: Float[Array, " d *grid"]) -> Weights:
+    """W(s - lam) per axis and shift on lam's grid padded by the kernel radius (with lam = 0 there: remeshing
+    multiplies those by zero-padded quantities), materialised once.
+
+    Separate arrays, not a stack: XLA on CPU evaluates a concatenate element by element with a branch (3-5x
+    slower). The optimisation barrier stops it from recomputing the kernel polynomials inside every one of the
+    (2R + 1)^d terms that use them (4-7x faster)."""
+    r = kernel.radius
+    lam_pad = jnp.pad(lam, [(0, 0)] + [(r, r)] * (lam.ndim - 1))
+    w = jnp.stack([jnp.stack([kernel(s - lam_pad[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
+    return tuple(tuple(w[a, k] for k in range(w.shape[1])) for a in range(w.shape[0]))
+
+
+def pad_grid(a: Array, radius: int, first_axis: int) -> Array:
+    """Zero-pad the axes from `first_axis` by `radius` on both sides, materialised (the optimisation barrier keeps
+    XLA from fusing the pad into every consumer as a per-element select: 5-10x slower sums of shifts)."""
+    width = [(0, 0)] * first_axis + [(radius, radius)] * (a.ndim - first_axis)
+    return jax.lax.optimization_barrier(jnp.pad(a, width))
+
+
+def window(padded: Array, offset: tuple[int, ...], first_axis: int, radius: int) -> Array:
+    """out[j] = a[j - offset] (zero outside a), read from `padded` = a zero-padded by radius >= |offset|:
+    the values of `shift(a, offset, first_axis)`, as one static slice."""
+    index = [slice(None)] * padded.ndim
+    for k, o in enumerate(offset):
+        ax = first_axis + k
+        index[ax] = slice(radius - o, padded.shape[ax] - radius - o)
+    return padded[tuple(index)]
+
+
+def product_weight(w: Weights, key: tuple[int, ...], offset: tuple[int, ...], radius: int) -> Array:
+    """prod_a w[a][key_a] read at offset (see `window`): the tensor-product weight of shift `key`."""
+    out = window(w[0][key[0] + radius], offset, 0, radius)
+    for a in range(1, len(w)):
+        out = out * window(w[a][key[a] + radius], offset, 0, radius)
+    return out
+
+
+def _terms(kernel: AbstractKernel, w: Weights, q: Array, sign: int) -> dict[tuple[int, ...], Array]:
+    """The weighted, shifted terms of remeshing (sign +1) or interpolation (sign -1), keyed by shift.
+
+    Remeshing shifts the products weight * q, interpolation shifts q: q is padded once and every term reads
+    static windows of it and of the padded weights (one pad per call, not one per term)."""
+    ndim = len(w)
     lead = q.ndim - ndim
     radius = kernel.radius
+    q_pad = pad_grid(q, radius, lead)
+    zero = (0,) * ndim
     out = {}
     for key in itertools.product(kernel.shifts(), repeat=ndim):
-        weight = w[0, key[0] + radius]
-        for a in range(1, ndim):
-            weight = weight * w[a, key[a] + radius]
         if sign > 0:
-            out[key] = shift(weight * q, key, lead)
+            out[key] = product_weight(w, key, key, radius) * window(q_pad, key, lead, radius)
         else:
-            out[key] = weight * shift(q, tuple(-k for k in key), lead)
+            out[key] = product_weight(w, key, zero, radius) * window(q_pad, tuple(-k for k in key), lead, radius)
     return out
 
 

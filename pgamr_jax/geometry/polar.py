@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import operators
+from ..operators import component_sum
 from .base import AbstractGeometry, _masked
 
 
@@ -88,8 +89,8 @@ class Polar(AbstractGeometry):
     def logical_displacement(self, delta, ghost):
         e_r, e_t = self._basis(ghost)
         x = self.centres(ghost) + delta
-        a = jnp.sum(x * e_r, axis=0)
-        b = jnp.sum(x * e_t, axis=0)
+        a = component_sum(x * e_r)
+        b = component_sum(x * e_t)
         side = jnp.where(a < 0.0, -1.0, 1.0)
         r_new = side * jnp.sqrt(a**2 + b**2)
         phi = jnp.arctan2(side * b, jnp.abs(a))
@@ -110,8 +111,8 @@ class Polar(AbstractGeometry):
         g = self._ghost_of(v)
         e_r, _ = self._basis(g)
         _, e_t_face = self._basis(g, 0.5)
-        v_r = jnp.sum(operators.face_average(v, 1) * e_r, axis=0)
-        v_t = jnp.sum(operators.face_average(v, 2) * e_t_face, axis=0)
+        v_r = component_sum(operators.face_average(v, 1) * e_r)
+        v_t = component_sum(operators.face_average(v, 2) * e_t_face)
         return self._face_sums(v_r, v_t, g) / self.volumes(g)
 
     def gradient(self, f):
@@ -165,8 +166,8 @@ class Polar(AbstractGeometry):
         if lowpass is None:
             return s_vec, s_scalars
         e_r, e_t = self._basis(ghost)
-        comp_r = lowpass(jnp.sum(s_vec * e_r, axis=0))
-        comp_t = lowpass(jnp.sum(s_vec * e_t, axis=0))
+        comp_r = lowpass(component_sum(s_vec * e_r))
+        comp_t = lowpass(component_sum(s_vec * e_t))
         return comp_r * e_r + comp_t * e_t, lowpass(s_scalars)
 
     def filter_state(self, rho, mom, ener):
@@ -176,8 +177,8 @@ class Polar(AbstractGeometry):
         if lowpass is None:
             return rho, mom, ener
         e_r, e_t = self._basis(0)
-        m_r = lowpass(jnp.sum(mom * e_r, axis=0))
-        m_t = lowpass(jnp.sum(mom * e_t, axis=0))
+        m_r = lowpass(component_sum(mom * e_r))
+        m_t = lowpass(component_sum(mom * e_t))
         return lowpass(rho), m_r * e_r + m_t * e_t, lowpass(ener)
 
     def length_scale(self, ghost):
@@ -190,8 +191,8 @@ class Polar(AbstractGeometry):
         below the paper's (dr = 1/400, dtheta = 6 degrees, dt = 5e-4).
         """
         e_r, e_t = self._basis(0)
-        u_r = jnp.sum(u * e_r, axis=0)
-        u_t = jnp.sum(u * e_t, axis=0)
+        u_r = component_sum(u * e_r)
+        u_t = component_sum(u * e_t)
         r = jnp.asarray(self._r(0))[:, None]
         rate = (jnp.abs(u_r) + c) / self.dr + jnp.abs(u_t) / (r * self.dtheta)
         return 1.0 / jnp.max(_masked(rate, mask))
