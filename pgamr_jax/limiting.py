@@ -35,17 +35,7 @@ from jaxtyping import Array, Float
 
 from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
 from .operators import component_sum
-from .remesh import (
-    AbstractRemesher,
-    Weights,
-    _symmetric_sum,
-    _terms,
-    kernel_weights,
-    pad_grid,
-    remesh,
-    shift,
-    window,
-)
+from .remesh import AbstractRemesher, _symmetric_sum, computed_apart, remesh, shift
 from .repair import repair_particles
 
 EPS = 0.01
@@ -68,37 +58,42 @@ Toro 3-4, but it changes cell masses at rest where volumes vary) or the hat (ide
 but too weak alone for 123 and Toro 3-4, measured)."""
 
 
-def _weights(lam: Array, base: str | tuple[str, ...] = "bspline") -> tuple[Weights, Weights]:
-    """M'4 and base-kernel weights on M'4's five shifts (a narrower kernel's are zero at the ends), on the grid
-    padded by M'4's radius (see `remesh.kernel_weights`); `base` may name one kernel per axis (a product of
-    non-negative kernels is non-negative)."""
+def _stacked_weights(kernel: AbstractKernel, lam: Array) -> Array:
+    """W(s - lam) stacked per axis and shift (d, 2R + 1, *grid)."""
+    return jnp.stack([jnp.stack([kernel(s - lam[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
+
+
+def _shift_terms(w: Array, q: Array) -> dict[tuple[int, ...], Array]:
+    """The terms shift(W_key * q, key) of M'4-stencil remeshing with stacked weights."""
+    ndim = w.shape[0]
+    lead = q.ndim - ndim
+    out = {}
+    for key in itertools.product(MPrime4().shifts(), repeat=ndim):
+        weight = w[0, key[0] + 2]
+        for a in range(1, ndim):
+            weight = weight * w[a, key[a] + 2]
+        out[key] = shift(weight * q, key, lead)
+    return out
+
+
+def _weights(lam: Array, base: str | tuple[str, ...] = "bspline") -> tuple[Array, Array]:
+    """M'4 and base-kernel weights on M'4's five shifts (a narrower kernel's are zero at the ends); `base` may
+    name one kernel per axis (a product of non-negative kernels is non-negative)."""
     ndim = lam.shape[0]
     names = (base,) * ndim if isinstance(base, str) else base
-    sharp = kernel_weights(MPrime4(), lam)
-    r = MPrime4().radius
-    lam_pad = jnp.pad(lam, [(0, 0)] + [(r, r)] * ndim)
-    low = tuple(tuple(LOW_ORDER[names[a]](s - lam_pad[a]) for s in MPrime4().shifts()) for a in range(ndim))
+    sharp = jax.lax.optimization_barrier(_stacked_weights(MPrime4(), lam))
+    low = jnp.stack([jnp.stack([LOW_ORDER[names[a]](s - lam[a]) for s in MPrime4().shifts()]) for a in range(ndim)])
     return sharp, jax.lax.optimization_barrier(low)
 
 
-def _fluxes(w_sharp: Weights, w_smooth: Weights, q: Array) -> list[Array]:
-    ndim = len(w_sharp)
+def _fluxes(w_sharp: Array, w_smooth: Array, q: Array) -> list[Array]:
+    ndim = w_sharp.shape[0]
     if ndim > 2:
         raise NotImplementedError("the symmetric flux decomposition is written for 1D and 2D grids")
     lead = q.ndim - ndim
-    r = MPrime4().radius
     # face weights f(s + 1/2), s = -2..1: minus the cumulative sum over shifts <= s of (M'4 - B)
-    face, mean = [], []
-    for b in range(ndim):
-        run, fb = None, []
-        for k in range(2 * r):
-            d = w_sharp[b][k] - w_smooth[b][k]
-            run = d if run is None else run + d
-            fb.append(-run)
-        face.append(tuple(fb))
-        mean.append(tuple(0.5 * (w_sharp[b][k] + w_smooth[b][k]) for k in range(2 * r + 1)))
-    face, mean = jax.lax.optimization_barrier((tuple(face), tuple(mean)))
-    q_pad = pad_grid(q, r, lead)
+    face = -jnp.cumsum(w_sharp - w_smooth, axis=1)[:, :4]
+    mean = 0.5 * (w_sharp + w_smooth)
     fluxes = []
     for a in range(ndim):
         ranges = [range(-2, 2) if b == a else range(-2, 3) for b in range(ndim)]
@@ -106,9 +101,9 @@ def _fluxes(w_sharp: Weights, w_smooth: Weights, q: Array) -> list[Array]:
         for key in itertools.product(*ranges):
             w = None
             for b in range(ndim):
-                wb = window((face if b == a else mean)[b][key[b] + r], key, 0, r)
+                wb = face[b, key[b] + 2] if b == a else mean[b, key[b] + 2]
                 w = wb if w is None else w * wb
-            terms[key] = w * window(q_pad, key, lead, r)
+            terms[key] = shift(w * q, key, lead)
         fluxes.append(_sum(terms, a))
     return fluxes
 
@@ -186,9 +181,11 @@ def positive_remesh(
     are compared, which is the same only where the volumes are equal (Cartesian grids).
     """
     ndim = lam.shape[0]
-    w_sharp, w_smooth = _weights(lam, base)
-    base = _symmetric_sum(_terms(MPrime4(), w_smooth, u, +1))
-    fluxes = _fluxes(w_sharp, w_smooth, u)
+    def low_and_fluxes(lam, u):
+        w_sharp, w_smooth = _weights(lam, base)
+        return _symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
+
+    base, fluxes = computed_apart(low_and_fluxes, lam, u)  # each read at several offsets below
     if diffusion > 0.0:
         vol = jnp.ones_like(u[0]) if volumes is None else volumes
         exchange = [_exchange(base, vol, a, diffusion) for a in range(ndim)]

@@ -58,22 +58,31 @@ Weights = tuple[tuple[Array, ...], ...]
 
 def kernel_weights(kernel: AbstractKernel, lam: Float[Array, " d *grid"]) -> Weights:
     """W(s - lam) per axis and shift on lam's grid padded by the kernel radius (with lam = 0 there: remeshing
-    multiplies those by zero-padded quantities), materialised once.
-
-    Separate arrays, not a stack: XLA on CPU evaluates a concatenate element by element with a branch (3-5x
-    slower). The optimisation barrier stops it from recomputing the kernel polynomials inside every one of the
-    (2R + 1)^d terms that use them (4-7x faster)."""
+    multiplies those by zero-padded quantities). Stacked, which XLA computes once into memory instead of
+    evaluating the kernel polynomials inside every one of the (2R + 1)^d terms that use them."""
     r = kernel.radius
     lam_pad = jnp.pad(lam, [(0, 0)] + [(r, r)] * (lam.ndim - 1))
     w = jnp.stack([jnp.stack([kernel(s - lam_pad[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
     return tuple(tuple(w[a, k] for k in range(w.shape[1])) for a in range(w.shape[0]))
 
 
+def computed_apart(fn, *args):
+    """fn(*args), compiled as its own computation, whose results XLA writes to memory before any consumer reads.
+
+    XLA on CPU removes optimisation barriers before it fuses, and it fuses a cheap producer into every consumer:
+    a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter had 3.6x
+    more fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart. Both
+    branches are `fn`, so the predicate (a NaN test of one input element, which XLA cannot fold) changes nothing;
+    gradients and vmap pass through `lax.cond` as through `fn`."""
+    probe = jax.tree.leaves(args)[0]
+    probe = probe[(0,) * probe.ndim]
+    return jax.lax.cond(probe == probe, fn, fn, *args)
+
+
 def pad_grid(a: Array, radius: int, first_axis: int) -> Array:
-    """Zero-pad the axes from `first_axis` by `radius` on both sides, materialised (the optimisation barrier keeps
-    XLA from fusing the pad into every consumer as a per-element select: 5-10x slower sums of shifts)."""
+    """Zero-pad the axes from `first_axis` by `radius` on both sides."""
     width = [(0, 0)] * first_axis + [(radius, radius)] * (a.ndim - first_axis)
-    return jax.lax.optimization_barrier(jnp.pad(a, width))
+    return jnp.pad(a, width)
 
 
 def window(padded: Array, offset: tuple[int, ...], first_axis: int, radius: int) -> Array:
