@@ -1,4 +1,5 @@
-"""The `pgamr` command line: `pgamr run [CONFIG] [--out DIR] [--set KEY=VALUE ...]`, `pgamr scenes`.
+"""The `pgamr` command line: `pgamr run [CONFIG] [--out DIR] [--set KEY=VALUE ...]`, `pgamr scenes`,
+`pgamr bench [--quick] [--out DIR] [--only PROBLEM ...] [--no-peers]`.
 
 Exit codes: 0 success; 2 bad input (one line naming the key or value, no traceback); 3 the run went unphysical
 (message with step, time, cell and quantity; the last good state is written as last_good.h5).
@@ -40,6 +41,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     sub.add_parser("scenes", help="list scenes, their parameters, and the presets")
+    from .bench.cases import PROBLEMS
+
+    b = sub.add_parser("bench", help="speed against accuracy: the benchmark matrix, peers, charts")
+    b.add_argument("--quick", action="store_true", help="the small matrix (under 5 minutes on 2 CPU cores)")
+    b.add_argument("--out", default="benchmarks/results", help="directory for the JSON results and the charts")
+    b.add_argument("--only", nargs="+", choices=PROBLEMS, default=[], metavar="PROBLEM", help="some problems only")
+    b.add_argument("--no-peers", action="store_true", help="our runs only (no pyro2, no jf1uids)")
     return p
 
 
@@ -94,10 +102,23 @@ def _cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _cmd_bench(args) -> int:
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        print(f"pgamr: --out {out}: exists and is not a directory", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from .bench.suite import run_suite
+
+    run_suite(quick=args.quick, only=tuple(args.only), peers=not args.no_peers, out_dir=out)
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "scenes":
         return _cmd_scenes()
+    if args.command == "bench":
+        return _cmd_bench(args)
     return _cmd_run(args)
 
 

@@ -1,0 +1,193 @@
+"""The fixed benchmark matrix: which problem, code, configuration and resolution each case runs.
+
+A case is plain data (JSON-able), so that the suite can hand it to a fresh process. Resolutions follow each
+preset's own ratio of time step to cell size (a fixed-dt preset keeps dt / h; a cfl preset keeps its cfl), so
+the error of every point belongs to the same scheme; t_end is never changed, so every error is the error of the
+problem as defined. `--quick` keeps the smallest resolutions of every curve (under 5 minutes on 2 CPU cores);
+the full matrix drops what would not fit 30 minutes there (see `FULL_CUTS`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+PROBLEMS = ("sod", "noh_cartesian", "noh_polar", "noh_radial", "isentropic_vortex", "throughput")
+"""Problems in the order they run and are reported."""
+
+CHARTS = {
+    "sod": ("sod",),
+    "noh_2d": ("noh_cartesian", "noh_polar"),
+    "noh_radial": ("noh_radial",),
+    "isentropic_vortex": ("isentropic_vortex",),
+}
+"""Error-against-time charts: 2D Noh gathers our Cartesian and polar runs (the same problem, exact solution and
+metric on both grids) with the peers' Cartesian runs."""
+
+ERROR_KEY = {
+    "sod": "l1_rho",
+    "noh_cartesian": "rel_l1_rho",
+    "noh_polar": "rel_l1_rho",
+    "noh_radial": "rel_l1_rho",
+    "isentropic_vortex": "l1_rho",
+    "noh_2d": "rel_l1_rho",
+}
+"""The error on each problem's chart (DESIGN.md section 4: L1 of density; Noh: relative L1 over r < 0.8)."""
+
+FULL_CUTS = (
+    "noh_cartesian 800^2: about 5200 steps of 640^2 cells at cfl 0.4 (3.4e9 cell updates), over an hour here",
+    "noh_cartesian 400^2 for the peers, and ours at dt = 0.1 h: minutes each (pyro 200^2 took 44 s before)",
+    "sod N >= 1600 for pyro (numpy on an N x 4 strip, its time grows as N^2)",
+    "noh_polar two-level and uniform 400 run once each (no repeats): each takes one to two minutes",
+    "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
+)
+"""What the full matrix leaves out so that it fits 30 minutes on 2 shared CPU cores (README says so too)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One run of one code on one problem at one resolution."""
+
+    problem: str
+    code: str
+    """"pgamr", "pyro" or "jf1uids"."""
+    config: str
+    """Configuration label: one chart line per (code, config)."""
+    n: int
+    """Cells per axis (the radial count on polar grids)."""
+    preset: str = ""
+    """pgamr preset (configs/<preset>.toml); also names the reference problem for the peers' errors."""
+    overrides: tuple[str, ...] = ()
+    """--set KEY=VALUE strings for pgamr (the peers read the grid and times from them too)."""
+    x64: bool = True
+    repeats: int = 2
+    """Steady runs after the first (which compiles and warms up); the best is reported."""
+    timeout_s: float = 600.0
+    box: float = 1.0
+    """Peers without a prescribed-inflow boundary run on [0, box]^d at the same cell size, scored on [0, 1]^d."""
+
+    @property
+    def id(self) -> str:
+        return f"{self.problem}/{self.code}/{self.config}/{self.n}"
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> Case:
+        return Case(**{**d, "overrides": tuple(d.get("overrides", ()))})
+
+
+def _prec(x64: bool) -> str:
+    return "f64" if x64 else "f32"
+
+
+def sod(quick: bool) -> list[Case]:
+    ns = (100, 200, 400, 800) if quick else (100, 200, 400, 800, 1600, 3200)
+    out = []
+    for rk in ("rk2", "rk4"):
+        for x64 in (True, False):
+            if quick and not (x64 or rk == "rk2"):
+                continue
+            for n in ns if not quick else (ns if (x64 and rk == "rk2") else ns[2:3]):
+                over = (f"grid.n=[{n}]", f"numerics.rk={rk}")
+                out.append(Case("sod", "pgamr", f"{rk} {_prec(x64)}", n, "sod", over, x64, repeats=3))
+    for n in (100, 200) if quick else (100, 200, 400, 800):
+        out.append(Case("sod", "pyro", "CTU HLLC", n, "sod", (f"grid.n=[{n}]",), repeats=1 if n <= 200 else 0))
+    for n in ns[:3] if quick else ns:
+        out.append(Case("sod", "jf1uids", "RK2 minmod HLLC f64", n, "sod", (f"grid.n=[{n}]",), repeats=3))
+    return out
+
+
+def noh_cartesian(quick: bool) -> list[Case]:
+    """Ours at cfl 0.4 and at the preset's dt = 0.1 h (5e-4 at 200^2); the peers at their own CFL numbers."""
+    ns = (50, 100) if quick else (50, 100, 200, 400)
+    small = ns[:3]
+
+    def reps(n: int) -> int:  # a 400^2 run takes minutes: its first (compiling) run is its only one
+        return 2 if n <= 100 else (1 if n <= 200 else 0)
+
+    out = []
+    for n in ns:
+        over = (f"grid.n=[{n}, {n}]", "time.cfl=0.4")
+        out.append(
+            Case("noh_cartesian", "pgamr", "rk2 mp4_positive cfl 0.4", n, "noh_cartesian", over, repeats=reps(n))
+        )
+    if not quick:
+        for n in small:
+            over = (f"grid.n=[{n}, {n}]", f"time.dt={0.1 / n!r}")
+            out.append(
+                Case("noh_cartesian", "pgamr", "rk2 mp4_positive dt 0.1 h", n, "noh_cartesian", over, repeats=reps(n))
+            )
+    for n in small:
+        over = (f"grid.n=[{n}, {n}]",)
+        out.append(
+            Case("noh_cartesian", "pyro", "CTU HLLC", n, "noh_cartesian", over, repeats=0 if quick or n > 100 else 1)
+        )
+        for label, box in (("open edges", 1.0), ("box 1.6", 1.6)):
+            if quick and box == 1.0 and n > 50:
+                continue
+            cfg = f"RK2 minmod HLLC f64, {label}"
+            out.append(Case("noh_cartesian", "jf1uids", cfg, n, "noh_cartesian", over, repeats=reps(n), box=box))
+    return out
+
+
+def noh_polar(quick: bool) -> list[Case]:
+    """Uniform polar grids (dt = 0.2 dr, as the presets) and the paper's two-level run (fine dr = 1/400; also
+    fine dr = 1/200, coarse 25 rings), cold gas; the paper's own run (p0 = 1e-3) is timed too."""
+    ns = (50, 100) if quick else (50, 100, 200, 400)
+    out = []
+    for n in ns:
+        over = (f"grid.n=[{n}]", f"time.dt={0.2 / n!r}")
+        out.append(Case("noh_polar", "pgamr", "polar uniform", n, "noh_polar", over, repeats=1 if n <= 200 else 0))
+    if not quick:
+        coarse = ("grid.n=[25]", "time.dt=0.008")
+        out.append(Case("noh_polar", "pgamr", "polar two-level", 200, "noh_paper_cold", coarse, repeats=1))
+        out.append(Case("noh_polar", "pgamr", "polar two-level", 400, "noh_paper_cold", (), repeats=1, timeout_s=900))
+        out.append(Case("noh_polar", "pgamr", "polar two-level p0 = 1e-3 (paper)", 400, "noh_paper", (), repeats=0))
+    return out
+
+
+def noh_radial(quick: bool) -> list[Case]:
+    ns = (100,) if quick else (100, 200, 400, 800, 1600)
+    return [
+        Case("noh_radial", "pgamr", "rk2 f64", n, "noh_radial", (f"grid.n=[{n}]", f"time.dt={0.2 / n!r}"), repeats=2)
+        for n in ns
+    ]
+
+
+def isentropic_vortex(quick: bool) -> list[Case]:
+    ns = (32,) if quick else (32, 64, 128, 256)
+    return [
+        Case("isentropic_vortex", "pgamr", "rk2 f64", n, "isentropic_vortex", (f"grid.n=[{n}, {n}]",), repeats=2)
+        for n in ns
+    ]
+
+
+def throughput(quick: bool) -> list[Case]:
+    """cartesian2d, float64, RK2, plain M'4 (the isentropic vortex, periodic): a fixed number of small steps."""
+    ns = (128, 512) if quick else (128, 256, 512, 1024, 2048)
+    out = []
+    for x64 in (True, False):
+        for n in ns if x64 else (512,):
+            steps = max(4, min(40, int(40 * (256 / n) ** 2)))
+            over = (f"grid.n=[{n}, {n}]", "time.dt=0.0001", f"time.t_end={steps * 1e-4!r}")
+            out.append(Case("throughput", "pgamr", f"rk2 mp4 {_prec(x64)}", n, "isentropic_vortex", over, x64, 2))
+    return out
+
+
+def matrix(quick: bool, only: tuple[str, ...] = (), peers: bool = True) -> list[Case]:
+    """Every case of the (quick or full) matrix, problems in `PROBLEMS` order; `only` keeps some problems."""
+    builders = {
+        "sod": sod,
+        "noh_cartesian": noh_cartesian,
+        "noh_polar": noh_polar,
+        "noh_radial": noh_radial,
+        "isentropic_vortex": isentropic_vortex,
+        "throughput": throughput,
+    }
+    cases = []
+    for name in PROBLEMS:
+        if only and name not in only:
+            continue
+        cases.extend(c for c in builders[name](quick) if peers or c.code == "pgamr")
+    return cases

@@ -1,0 +1,82 @@
+"""Charts of a benchmark run (PNG, log-log): error against steady wall time per problem, one line per code and
+configuration with each point labelled by its resolution; cell updates per second against problem size."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from .cases import CHARTS, ERROR_KEY
+from .pareto import curves
+
+STYLE = {"pgamr": "-", "pyro": "--", "jf1uids": ":"}
+
+
+def pareto_chart(records: list[dict], problem: str, path: Path, title: str = "") -> Path | None:
+    """Error against steady wall time for every (code, configuration) of one problem."""
+    cs = curves(records, problem)
+    if not cs:
+        return None
+    fig = Figure(figsize=(7.5, 5.2))
+    ax = fig.add_subplot()
+    for (code, cfg), pts in sorted(cs.items()):
+        t = [p[1] for p in pts]
+        e = [p[2] for p in pts]
+        (line,) = ax.loglog(t, e, STYLE.get(code, "-"), marker="o", ms=4, label=f"{code}: {cfg}")
+        for n, ti, ei in pts:
+            ax.annotate(str(n), (ti, ei), textcoords="offset points", xytext=(4, 3), fontsize=7, color=line.get_color())
+    ax.set_xlabel("steady wall time (s)")
+    ax.set_ylabel(ERROR_KEY[problem].replace("_", " "))
+    ax.set_title(title or f"{problem}: error against time (points: cells per axis)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def throughput_chart(records: list[dict], path: Path, title: str = "") -> Path | None:
+    """Cell updates per second (steady) against the number of cells, one line per problem, code and config."""
+    lines: dict[tuple[str, str, str], list[tuple[int, float]]] = {}
+    for r in records:
+        if r.get("status") != "ok" or not r.get("cell_updates_per_s"):
+            continue
+        c = r["case"]
+        lines.setdefault((c["problem"], c["code"], c["config"]), []).append((r["cells"], r["cell_updates_per_s"]))
+    if not lines:
+        return None
+    fig = Figure(figsize=(7.5, 5.2))
+    ax = fig.add_subplot()
+    for (problem, code, cfg), pts in sorted(lines.items()):
+        pts.sort()
+        ax.loglog(
+            [p[0] for p in pts],
+            [p[1] for p in pts],
+            STYLE.get(code, "-"),
+            marker="o",
+            ms=3,
+            label=f"{problem} | {code}: {cfg}",
+        )
+    ax.set_xlabel("cells")
+    ax.set_ylabel("cell updates per second (steady)")
+    ax.set_title(title or "throughput against problem size")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def write_charts(records: list[dict], out_dir: Path, tag: str) -> list[Path]:
+    """One Pareto chart per problem with errors, and the throughput chart; returns the paths written."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for problem in CHARTS:
+        p = pareto_chart(records, problem, out_dir / f"bench-{problem}-{tag}.png")
+        if p is not None:
+            written.append(p)
+    p = throughput_chart(records, out_dir / f"bench-throughput-{tag}.png")
+    if p is not None:
+        written.append(p)
+    return written

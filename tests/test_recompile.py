@@ -1,0 +1,48 @@
+"""New values of the traced coefficients (gamma, c_q, ...) reuse the compiled time loop: no new compilation.
+
+jax reports every backend compilation to `jax.monitoring` listeners (event BACKEND_COMPILE); a run whose only
+difference is a coefficient must report none, in both loops (cfl: while loop on the acoustic dt; fixed dt).
+"""
+
+import contextlib
+
+import jax
+import pytest
+
+from pgamr_jax import load_config, run
+
+BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"
+
+
+@contextlib.contextmanager
+def compilations():
+    """Count backend compilations inside the block: `with compilations() as n: ...; n[0]`."""
+    count = [0]
+
+    def listener(event, duration, **kwargs):
+        if event == BACKEND_COMPILE:
+            count[0] += 1
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        yield count
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+
+
+@pytest.mark.parametrize(
+    "preset, grid",
+    [("sod", ["grid.n=[64]", "time.t_end=0.02"]), ("noh_radial", ["grid.n=[32]", "time.t_end=0.01"])],
+    ids=["cfl-while-loop", "fixed-dt"],
+)
+def test_new_coefficients_do_not_recompile(preset, grid):
+    first = run(load_config(preset, grid))
+    assert first.failure is None
+    with compilations() as n:
+        second = run(load_config(preset, grid + ["viscosity.c_q=1.7", "physics.gamma=1.55", "viscosity.c_l=0.3"]))
+    assert second.failure is None
+    assert second.timings.compile_s < 0.05 * first.timings.compile_s  # the compiled program was found, not rebuilt
+    assert n[0] == 0, f"{n[0]} backend compilations for a run that changed only traced coefficients"
+    with compilations() as n:
+        run(load_config(preset, [g.replace("64", "72").replace("32", "40") for g in grid]))
+    assert n[0] > 0  # the counter sees compilations: a new grid shape compiles
