@@ -17,7 +17,10 @@ Errors come from `reference.errors_of_fields`: the same exact solution and metri
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import os
+import tempfile
 import time
 
 import numpy as np
@@ -87,7 +90,24 @@ def _noh_init(p0: float):
     return init_data
 
 
+@contextlib.contextmanager
+def _scratch_dir():
+    """Run inside a temporary directory: pyro writes its parameter file (inputs.auto) to the working directory."""
+    old = os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        try:
+            yield
+        finally:
+            os.chdir(old)
+
+
 def _pyro_once(case: Case, cfg) -> tuple[float, float, object]:
+    with _scratch_dir():
+        return _pyro_in_cwd(case, cfg)
+
+
+def _pyro_in_cwd(case: Case, cfg) -> tuple[float, float, object]:
     from pyro import Pyro
     from pyro.mesh import boundary
 
