@@ -5,8 +5,9 @@ to node i + s. Remeshing is therefore the gather Q_j = sum_s W(s - lam_{j-s}) Q_
 kernel, and interpolation of a grid field to the particle is f_p = sum_s W(s - lam_p) f_{p+s}: the same weights
 read in the other direction, so the conservative "share" of a grid source (see `step.py`) is exact.
 
-Shifts are zero-filled static slices on arrays padded with ghost layers: what the outermost ghost layers get
-or lose is wrong, and the caller refills or discards them. The sum over multi-dimensional shifts is taken in
+Each field is zero-padded once by the kernel radius and each term reads a static window of it (the values of a
+zero-filled shift, without a pad per term). The arrays are padded with ghost layers: what the outermost ghost
+layers get or lose is wrong, and the caller refills or discards them. The sum over multi-dimensional shifts is taken in
 pairs {s, t} = {(a, b), (b, a)}, so that a scene symmetric about the diagonal stays symmetric to the last bit
 (floating-point addition is commutative, not associative).
 """
@@ -70,8 +71,8 @@ def computed_apart(fn, *args):
     """fn(*args), compiled as its own computation, whose results XLA writes to memory before any consumer reads.
 
     XLA on CPU removes optimisation barriers before it fuses, and it fuses a cheap producer into every consumer:
-    a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter had 3.6x
-    more fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart. Both
+    a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter's step had
+    4x the fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart. Both
     branches are `fn`, so the predicate (a NaN test of one input element, which XLA cannot fold) changes nothing;
     gradients and vmap pass through `lax.cond` as through `fn`."""
     probe = jax.tree.leaves(args)[0]
