@@ -34,8 +34,9 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
-from .remesh import AbstractRemesher, _symmetric_sum, _terms, kernel_weights, remesh, shift
-from .repair import repair_particles
+from .operators import component_sum
+from .remesh import AbstractRemesher, _symmetric_sum, computed_apart, remesh, shift
+from .repair import REPAIR_RADIUS, repair_particles
 
 EPS = 0.01
 """Bar states keep at least this fraction of the low-order (hat) state's density and internal energy."""
@@ -57,12 +58,30 @@ Toro 3-4, but it changes cell masses at rest where volumes vary) or the hat (ide
 but too weak alone for 123 and Toro 3-4, measured)."""
 
 
+def _stacked_weights(kernel: AbstractKernel, lam: Array) -> Array:
+    """W(s - lam) stacked per axis and shift (d, 2R + 1, *grid)."""
+    return jnp.stack([jnp.stack([kernel(s - lam[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
+
+
+def _shift_terms(w: Array, q: Array) -> dict[tuple[int, ...], Array]:
+    """The terms shift(W_key * q, key) of M'4-stencil remeshing with stacked weights."""
+    ndim = w.shape[0]
+    lead = q.ndim - ndim
+    out = {}
+    for key in itertools.product(MPrime4().shifts(), repeat=ndim):
+        weight = w[0, key[0] + 2]
+        for a in range(1, ndim):
+            weight = weight * w[a, key[a] + 2]
+        out[key] = shift(weight * q, key, lead)
+    return out
+
+
 def _weights(lam: Array, base: str | tuple[str, ...] = "bspline") -> tuple[Array, Array]:
     """M'4 and base-kernel weights on M'4's five shifts (a narrower kernel's are zero at the ends); `base` may
     name one kernel per axis (a product of non-negative kernels is non-negative)."""
     ndim = lam.shape[0]
     names = (base,) * ndim if isinstance(base, str) else base
-    sharp = kernel_weights(MPrime4(), lam)
+    sharp = jax.lax.optimization_barrier(_stacked_weights(MPrime4(), lam))
     low = jnp.stack([jnp.stack([LOW_ORDER[names[a]](s - lam[a]) for s in MPrime4().shifts()]) for a in range(ndim)])
     return sharp, jax.lax.optimization_barrier(low)
 
@@ -108,7 +127,7 @@ def _internal(u: Array, ndim_mom: int) -> Array:
     m, mom, e = u[0], u[1 : 1 + ndim_mom], u[1 + ndim_mom]
     # m <= 0 only in the zero-filled edge of a shifted array, where the caller discards the result; dividing by
     # it there would still put 0 * nan into the gradient.
-    return e - 0.5 * jnp.sum(mom**2, axis=0) / jnp.where(m > 0.0, m, 1.0)
+    return e - 0.5 * component_sum(mom**2) / jnp.where(m > 0.0, m, 1.0)
 
 
 def _capped_ratio(num: Array, den: Array) -> Array:
@@ -178,9 +197,11 @@ def positive_remesh(
     are compared, which is the same only where the volumes are equal (Cartesian grids).
     """
     ndim = lam.shape[0]
-    w_sharp, w_smooth = _weights(lam, base)
-    base = _symmetric_sum(_terms(MPrime4(), w_smooth, u, +1))
-    fluxes = _fluxes(w_sharp, w_smooth, u)
+    def low_and_fluxes(lam, u):
+        w_sharp, w_smooth = _weights(lam, base)
+        return _symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
+
+    base, fluxes = computed_apart(low_and_fluxes, lam, u)  # each read at several offsets below
     if diffusion > 0.0:
         vol = jnp.ones_like(u[0]) if volumes is None else volumes
         exchange = [_exchange(base, vol, a, diffusion) for a in range(ndim)]
@@ -223,6 +244,10 @@ class PositiveRemesher(AbstractRemesher):
         """A face's limiter reads the low-order states of its two cells (+1), their local bounds (+1), and the
         positive exchange of the base its neighbours (+1)."""
         return 1 + int(self.bounded) + int(self.diffusion != 0.0)
+
+    @property
+    def repair_radius(self) -> int:
+        return REPAIR_RADIUS if self.repair_particles else 0
 
     def repair(self, mass, mom0, ener0, mom, ener):
         if not self.repair_particles:

@@ -5,8 +5,9 @@ to node i + s. Remeshing is therefore the gather Q_j = sum_s W(s - lam_{j-s}) Q_
 kernel, and interpolation of a grid field to the particle is f_p = sum_s W(s - lam_p) f_{p+s}: the same weights
 read in the other direction, so the conservative "share" of a grid source (see `step.py`) is exact.
 
-Shifts are zero-filled static slices on arrays padded with ghost layers: what the outermost ghost layers get
-or lose is wrong, and the caller refills or discards them. The sum over multi-dimensional shifts is taken in
+Each field is zero-padded once by the kernel radius and each term reads a static window of it (the values of a
+zero-filled shift, without a pad per term). The arrays are padded with ghost layers: what the outermost ghost
+layers get or lose is wrong, and the caller refills or discards them. The sum over multi-dimensional shifts is taken in
 pairs {s, t} = {(a, b), (b, a)}, so that a scene symmetric about the diagonal stays symmetric to the last bit
 (floating-point addition is commutative, not associative).
 """
@@ -52,27 +53,73 @@ def _symmetric_sum(terms: dict[tuple[int, ...], Array]) -> Array:
     return total
 
 
-def kernel_weights(kernel: AbstractKernel, lam: Float[Array, " d *grid"]) -> Float[Array, " d k *grid"]:
-    """W(s - lam) per axis and shift, materialised once (an optimisation barrier stops XLA from recomputing
-    the kernel polynomials inside every one of the (2R + 1)^d terms that use them: 4-7x faster)."""
-    w = jnp.stack([jnp.stack([kernel(s - lam[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
-    return jax.lax.optimization_barrier(w)
+Weights = tuple[tuple[Array, ...], ...]
+"""W(s - lam) per axis (outer) and per shift s = -R .. R (inner), each on the grid padded by R."""
 
 
-def _terms(kernel: AbstractKernel, w: Array, q: Array, sign: int) -> dict[tuple[int, ...], Array]:
-    """The weighted, shifted terms of remeshing (sign +1) or interpolation (sign -1), keyed by shift."""
-    ndim = w.shape[0]
+def kernel_weights(kernel: AbstractKernel, lam: Float[Array, " d *grid"]) -> Weights:
+    """W(s - lam) per axis and shift on lam's grid padded by the kernel radius (with lam = 0 there: remeshing
+    multiplies those by zero-padded quantities). Stacked, which XLA computes once into memory instead of
+    evaluating the kernel polynomials inside every one of the (2R + 1)^d terms that use them."""
+    r = kernel.radius
+    lam_pad = jnp.pad(lam, [(0, 0)] + [(r, r)] * (lam.ndim - 1))
+    w = jnp.stack([jnp.stack([kernel(s - lam_pad[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
+    return tuple(tuple(w[a, k] for k in range(w.shape[1])) for a in range(w.shape[0]))
+
+
+def computed_apart(fn, *args):
+    """fn(*args), compiled as its own computation, whose results XLA writes to memory before any consumer reads.
+
+    XLA on CPU removes optimisation barriers before it fuses, and it fuses a cheap producer into every consumer:
+    a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter's step had
+    4x the fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart. Both
+    branches are `fn`, so the predicate (a NaN test of one input element, which XLA cannot fold) changes nothing;
+    gradients and vmap pass through `lax.cond` as through `fn`."""
+    probe = jax.tree.leaves(args)[0]
+    probe = probe[(0,) * probe.ndim]
+    return jax.lax.cond(probe == probe, fn, fn, *args)
+
+
+def pad_grid(a: Array, radius: int, first_axis: int) -> Array:
+    """Zero-pad the axes from `first_axis` by `radius` on both sides."""
+    width = [(0, 0)] * first_axis + [(radius, radius)] * (a.ndim - first_axis)
+    return jnp.pad(a, width)
+
+
+def window(padded: Array, offset: tuple[int, ...], first_axis: int, radius: int) -> Array:
+    """out[j] = a[j - offset] (zero outside a), read from `padded` = a zero-padded by radius >= |offset|:
+    the values of `shift(a, offset, first_axis)`, as one static slice."""
+    index = [slice(None)] * padded.ndim
+    for k, o in enumerate(offset):
+        ax = first_axis + k
+        index[ax] = slice(radius - o, padded.shape[ax] - radius - o)
+    return padded[tuple(index)]
+
+
+def product_weight(w: Weights, key: tuple[int, ...], offset: tuple[int, ...], radius: int) -> Array:
+    """prod_a w[a][key_a] read at offset (see `window`): the tensor-product weight of shift `key`."""
+    out = window(w[0][key[0] + radius], offset, 0, radius)
+    for a in range(1, len(w)):
+        out = out * window(w[a][key[a] + radius], offset, 0, radius)
+    return out
+
+
+def _terms(kernel: AbstractKernel, w: Weights, q: Array, sign: int) -> dict[tuple[int, ...], Array]:
+    """The weighted, shifted terms of remeshing (sign +1) or interpolation (sign -1), keyed by shift.
+
+    Remeshing shifts the products weight * q, interpolation shifts q: q is padded once and every term reads
+    static windows of it and of the padded weights (one pad per call, not one per term)."""
+    ndim = len(w)
     lead = q.ndim - ndim
     radius = kernel.radius
+    q_pad = pad_grid(q, radius, lead)
+    zero = (0,) * ndim
     out = {}
     for key in itertools.product(kernel.shifts(), repeat=ndim):
-        weight = w[0, key[0] + radius]
-        for a in range(1, ndim):
-            weight = weight * w[a, key[a] + radius]
         if sign > 0:
-            out[key] = shift(weight * q, key, lead)
+            out[key] = product_weight(w, key, key, radius) * window(q_pad, key, lead, radius)
         else:
-            out[key] = weight * shift(q, tuple(-k for k in key), lead)
+            out[key] = product_weight(w, key, zero, radius) * window(q_pad, tuple(-k for k in key), lead, radius)
     return out
 
 
@@ -98,6 +145,11 @@ class AbstractRemesher(eqx.Module):
     @property
     def limiter_radius(self) -> int:
         """Cells beyond the kernel's reach that a remeshed node depends on (a flux limiter's neighbours)."""
+        return 0
+
+    @property
+    def repair_radius(self) -> int:
+        """Cells that a repaired particle depends on, before it is remeshed (0: no repair)."""
         return 0
 
     @abc.abstractmethod

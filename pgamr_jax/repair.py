@@ -52,6 +52,13 @@ DONOR_RADIUS = 2
 DONOR_SHARE = 0.5
 """A donor gives at most this fraction of its internal energy above its own floor."""
 
+COLLISION_RADIUS = 2
+"""Cells (per axis) that one repaired particle's collisions read: a pass over the even faces, then the odd ones."""
+
+REPAIR_RADIUS = COLLISION_RADIUS + 3 * DONOR_RADIUS
+"""Dependence radius of the whole repair (cells per axis). Donation reads three nested neighbourhoods: the spare
+energy offered to a particle, the share each donor is asked for, and the scaled spares it receives."""
+
 
 def internal_energy(mass: Array, mom: Array, ener: Array) -> Array:
     """m e = m E - |m u|^2 / (2 m) per particle (vector components first in mom)."""
@@ -95,16 +102,25 @@ def _collisions(mass: Array, floor: Array, mom: Array, ener: Array, axes: tuple[
     return mom, ener
 
 
-def _box_sum(f: Array, radius: int) -> Array:
-    """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond);
-    separable: one pass of 2 radius shifts per axis."""
+def _box_sum_ordered(f: Array, radius: int, axes: tuple[int, ...]) -> Array:
     total = f
-    for axis in range(f.ndim):
+    for axis in axes:
         line = total
         for k in range(1, radius + 1):
             line = line + shift(total, _offset(axis, f.ndim, k), 0) + shift(total, _offset(axis, f.ndim, -k), 0)
         total = line
-    return total - f
+    return total
+
+
+def _box_sum(f: Array, radius: int) -> Array:
+    """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond);
+    separable: one pass of 2 radius shifts per axis. In 2D the mean of the axis-0-first and axis-1-first sums,
+    which is bitwise symmetric under transpose for a symmetric f (one order alone rounds differently on the two
+    sides of the diagonal)."""
+    if f.ndim == 1:
+        return _box_sum_ordered(f, radius, (0,)) - f
+    orders = (tuple(range(f.ndim)), tuple(reversed(range(f.ndim))))
+    return 0.5 * (_box_sum_ordered(f, radius, orders[0]) + _box_sum_ordered(f, radius, orders[1])) - f
 
 
 def _donate(mass: Array, floor: Array, mom: Array, ener: Array) -> Array:

@@ -85,9 +85,10 @@ class LevelSolver(eqx.Module):
 
         Stage 1 rates read the grid operators (operator_radius). Stage i > 1 rates interpolate (reach) the
         grid fields, which take the operators of a remeshed grid (reach + limiter), whose particles moved with
-        the earlier stages' rates. The final remesh adds reach + limiter. Zone 2 of a fine block has this width.
+        the earlier stages' rates and were repaired (repair radius) first. The final remesh adds reach + limiter +
+        repair. Zone 2 of a fine block has this width.
         """
-        remesh_reach = self.reach + self.remesher.limiter_radius
+        remesh_reach = self.reach + self.remesher.limiter_radius + self.remesher.repair_radius
         radii: list[int] = []
         for i in range(self.scheme.stages):
             used = [radii[j] for j, a in enumerate(self.scheme.a[i]) if a != 0.0]

@@ -8,7 +8,7 @@ import pytest
 
 from pgamr_jax import load_config
 from pgamr_jax.limiting import PositiveRemesher
-from pgamr_jax.repair import FLOOR, _collide, internal_energy, repair_particles
+from pgamr_jax.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
 from pgamr_jax.runner import REMESHERS, build, run
 
 
@@ -169,3 +169,53 @@ def test_gradient_through_the_bounded_remesh_is_finite():
     differences, up to 30 % with the hat base alone (measured). They are finite: the flux correction's quotients
     gave NaN gradients before they divided by where(used, x, 1)."""
     assert np.isfinite(float(jax.grad(_two_leblanc_steps("mp4_limited_mapped"))(1.0)))
+
+
+def test_repair_dependence_stays_within_its_radius():
+    """The repaired particles depend on the updated ones within REPAIR_RADIUS cells (the count that
+    `LevelSolver.step_radius`, and so zone 2, adds per remesh), at a state where collisions and donation both act
+    around two deficits three cells apart. Measured reach: 6 of the 8 of the structural count."""
+    n = 40
+    rng = np.random.default_rng(7)
+    mass = jnp.asarray(1.0 + rng.random(n))
+    u0 = jnp.asarray(0.3 * (rng.random((1, n)) - 0.5))
+    eps0 = jnp.asarray(1.0 + rng.random(n))
+    mom0, ener0 = mass * u0, mass * (eps0 + 0.5 * u0[0] ** 2)
+    k = int(rng.integers(15, 25))
+    u = u0.at[0, k].add(2.0 * rng.normal()).at[0, k + 1].add(rng.normal())
+    eps = eps0.at[k].set(-rng.random()).at[k + 1].set(1e-3 * rng.random()).at[k - 3].set(-0.3)
+    mom, ener = mass * u, mass * (eps + 0.5 * u[0] ** 2)
+
+    def repaired(x):
+        m1, e1 = repair_particles(mass, mom0, ener0, x[0][None], x[1])
+        return jnp.stack([m1[0], e1])
+
+    jac = np.abs(np.asarray(jax.jacfwd(repaired)(jnp.stack([mom[0], ener])))).max(axis=(0, 2))
+    dist = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :])
+    assert REPAIR_RADIUS == 8
+    assert np.all(jac[dist > REPAIR_RADIUS] == 0.0)
+    assert np.max(jac[dist == 6]) > 0.0
+
+
+def test_step_radius_counts_the_repair():
+    """Every remesh of a step with a repairing remesher widens the step's dependence by REPAIR_RADIUS: RK2 has
+    two (stage 2 and the end), so 10 + 2 (limiter) + 2 * 8 = 28 cells; without the repair 12."""
+    solver = build(load_config("entropy_wave", ["grid.n=[64]", 'numerics.kernel="mp4_positive"'])).solver
+    assert solver.remesher.repair_radius == REPAIR_RADIUS
+    assert solver.step_radius == 28
+    plain = eqx.tree_at(lambda s: s.remesher, solver, PositiveRemesher(repair_particles=False))
+    assert plain.step_radius == 12
+
+
+def test_repair_is_bitwise_symmetric_about_the_diagonal():
+    """A state symmetric under transpose (x <-> y, momentum components swapped) stays so bit for bit through the
+    repair evaluated op by op: collisions average the x-first and y-first orders, the donation's box sums too."""
+    from pgamr_jax.repair import _repair
+
+    mass, mom0, ener0, mom, ener = _particles((20, 20), 1)
+    mass, ener0, ener = (0.5 * (a + a.T) for a in (mass, ener0, ener))
+    mom0, mom = (jnp.stack([0.5 * (m[0] + m[1].T), 0.5 * (m[0] + m[1].T).T]) for m in (mom0, mom))
+    floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0), 0.0)
+    mom1, ener1 = _repair(mass, floor, mom, ener)
+    assert float(jnp.max(jnp.abs(ener1 - ener))) > 1e-3  # the repair acts
+    assert jnp.array_equal(ener1, ener1.T) and jnp.array_equal(mom1[0], mom1[1].T)
