@@ -26,19 +26,23 @@ if "jax" not in sys.modules and "--xla_force_host_platform_device_count" not in 
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
 
 import jax  # noqa: E402
+import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, run, set_precision  # noqa: E402
 from pgamr_jax.driver import simulate  # noqa: E402
 from pgamr_jax.runner import build  # noqa: E402
-from pgamr_jax.sharding import decompose  # noqa: E402
+from pgamr_jax.sharding import decompose, decompose_two  # noqa: E402
+from pgamr_jax.step import LevelSolver  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
 CASES = {
     "cartesian2d": ("isentropic_vortex", lambda k: [f"grid.n=[{64 * k}, 256]"], 0.01),
     "polar2d": ("noh_polar", lambda k: [f"grid.n=[{100 * k}]", f"grid.r_max={0.25 * k}"], 0.0005),
+    "two_level": ("noh_paper", lambda k: [], 0.004),
 }
-"""name -> (preset, overrides for k devices (cells per device fixed), dt)."""
+"""name -> (preset, overrides for k devices (cells per device fixed), dt). `two_level` is the paper's run at its
+own size on every device count (strong scaling: its fine level is cut, the coarse level replicated)."""
 
 
 def measure(preset: str, overrides: list[str], devices: int, steps: int, dt: float, one_slab: bool = False) -> dict:
@@ -47,22 +51,22 @@ def measure(preset: str, overrides: list[str], devices: int, steps: int, dt: flo
     set_precision(cfg)
     if one_slab:  # the shard_map program on a single device
         problem = build(cfg)
-        sharded = decompose(problem.solver, 1)
+        whole = problem.solver
+        sharded = decompose(whole, 1) if isinstance(whole, LevelSolver) else decompose_two(whole, 1)
         carry, timings = simulate(sharded, problem.params, sharded.place(problem.initial), problem.time)
-        cells, n_steps, wall, compile_s, ok = (
-            int(problem.geometry.shape[0] * problem.geometry.shape[1]), int(carry.step), timings.wall_s,
-            timings.compile_s, bool(carry.status.ok),
-        )
+        n_steps, wall, compile_s, ok = int(carry.step), timings.wall_s, timings.compile_s, bool(carry.status.ok)
     else:
         result = run(cfg)
-        cells = int(result.problem.geometry.shape[0] * result.problem.geometry.shape[1])
+        problem = result.problem
         n_steps, wall, compile_s = result.steps, result.timings.wall_s, result.timings.compile_s
         ok = result.failure is None
+    # cell updates per step: every level's cells times its sub-steps
+    cells = sum(int(np.prod(lv.geometry.shape)) * n for lv, n in zip(problem.levels, problem.substeps, strict=True))
     rate = cells * n_steps / wall
     return {
         "devices": devices,
         "shard_map": devices > 1 or one_slab,
-        "cells": cells,
+        "cells": cells,  # cell updates per step: cells times sub-steps, summed over the levels
         "cells_per_device": cells // devices,
         "steps": n_steps,
         "ok": ok,
@@ -79,6 +83,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--quick", action="store_true", help="10 steps, for a smoke test")
     ap.add_argument("--cases", nargs="+", default=list(CASES))
+    ap.add_argument("--merge", action="store_true", help="add the cases to today's results file instead of a new one")
     args = ap.parse_args(argv)
     steps = 10 if args.quick else args.steps
     out = {
@@ -95,6 +100,11 @@ def main(argv=None) -> None:
         "steps": steps,
         "cases": {},
     }
+    stem = RESULTS / f"weak_scaling-{out['date']}"
+    if args.merge and stem.with_suffix(".json").exists():
+        old = json.loads(stem.with_suffix(".json").read_text())
+        out["cases"] = old["cases"]
+        out["merged_from"] = {k: old.get(k) for k in ("load_average_start", "load_average_end", "steps")}
     for name in args.cases:
         preset, overrides, dt = CASES[name]
         rows = [measure(preset, overrides(1), 1, steps, dt)]
@@ -103,12 +113,12 @@ def main(argv=None) -> None:
             if k > 1:
                 rows.append(measure(preset, overrides(k), k, steps, dt))
         for r in rows:
-            print(name, {k: r[k] for k in ("devices", "shard_map", "cells", "wall_s", "cell_updates_per_s_per_device")},
+            print(name, {k: r[k] for k in ("devices", "shard_map", "cells_per_device", "wall_s",
+                                           "cell_updates_per_s_per_device")},
                   flush=True)
         out["cases"][name] = rows
     out["load_average_end"] = os.getloadavg()
     RESULTS.mkdir(exist_ok=True)
-    stem = RESULTS / f"weak_scaling-{out['date']}"
     stem.with_suffix(".json").write_text(json.dumps(out, indent=1) + "\n")
     figure(out).savefig(stem.with_suffix(".png"), dpi=120)
     print(f"wrote {stem}.json and .png")

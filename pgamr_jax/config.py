@@ -690,8 +690,8 @@ class RefinementConfig:
 
 @dataclass(frozen=True)
 class ParallelConfig:
-    """``[parallel]``: cut a uniform level's logical axis 0 (x, or r) into ``devices`` slabs, one per device
-    (`pgamr_jax/sharding.py`); 1 runs on one device."""
+    """``[parallel]``: cut logical axis 0 (x, or r) into ``devices`` slabs, one per device: of the level, or of the
+    fine level of a two-level run (`pgamr_jax/sharding.py`); 1 runs on one device."""
 
     devices: int = 1
 
@@ -724,9 +724,7 @@ class Config:
             schema.check_grid(self.scene.params, self.grid)
         if self.refinement is not None:
             _check_block(self.refinement, self.grid)
-        if self.parallel is not None and self.parallel.devices > 1:
-            if self.refinement is not None:
-                raise _err("parallel.devices", "a two-level run ([refinement]) runs on one device")
+        if self.parallel is not None and self.parallel.devices > 1 and self.refinement is None:
             if self.grid.n[0] % self.parallel.devices:
                 raise _err("parallel.devices", f"{self.parallel.devices} does not divide grid.n[0] = {self.grid.n[0]}")
 

@@ -31,7 +31,7 @@ from .rk import SCHEMES
 from .scenes import EntropyWave, IsentropicVortex, Noh, Riemann, Riemann2D, Sedov, ShuOsher
 from .scenes.base import AbstractScene
 from .scenes.noh import radius_and_direction, symmetry_of
-from .sharding import ShardedLevel, decompose
+from .sharding import ShardedLevel, ShardedTwoLevel, decompose, decompose_two
 from .state import State
 from .step import LevelSolver
 
@@ -117,17 +117,23 @@ class Problem:
     initial: State | Levels
 
     @property
-    def levels(self) -> tuple[LevelSolver, ...]:
-        """The level solvers, coarse first."""
+    def whole(self) -> LevelSolver | TwoLevel:
+        """The stepper of the whole grid (a decomposed run's solver, undecomposed)."""
         s = self.solver
         if isinstance(s, ShardedLevel):
-            return (s.solver,)
+            return s.solver
+        return s.two if isinstance(s, ShardedTwoLevel) else s
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        """The level solvers, coarse first."""
+        s = self.whole
         return (s.coarse, s.fine) if isinstance(s, TwoLevel) else (s,)
 
     @property
     def owned(self) -> tuple[np.ndarray, ...]:
         """Per level, the cells that belong to the composite solution."""
-        s = self.solver
+        s = self.whole
         if isinstance(s, TwoLevel):
             return (np.asarray(s.coarse_owned), np.asarray(s.fine_owned))
         return (np.ones(s.geometry.shape, bool),)
@@ -140,7 +146,7 @@ class Problem:
     @property
     def substeps(self) -> tuple[int, ...]:
         """Steps each level takes per step of the run."""
-        s = self.solver
+        s = self.whole
         return (1, s.time_ratio) if isinstance(s, TwoLevel) else (1,)
 
 
@@ -164,7 +170,14 @@ def build(cfg: Config) -> Problem:
         return Problem(cfg, scene, solver, params, tc, initial)
     ref = cfg.refinement
     two = TwoLevel.build(solver, block_axes(geometry, tuple(ref.extent), ref.ratio))
-    return Problem(cfg, scene, two, params, tc, two.initial(lambda g: scene.initial(g, params)))
+    initial = two.initial(lambda g: scene.initial(g, params))
+    if cfg.devices > 1:
+        try:
+            sharded = decompose_two(two, cfg.devices)
+        except ValueError as err:
+            raise ConfigError(err) from None
+        return Problem(cfg, scene, sharded, params, tc, sharded.place(initial))
+    return Problem(cfg, scene, two, params, tc, initial)
 
 
 def set_precision(cfg: Config) -> None:
@@ -387,7 +400,7 @@ def run(
     state, t0, step0 = problem.initial, 0.0, 0
     if restart is not None:
         state, t0, step0 = restart_state(problem, restart)
-        if isinstance(problem.solver, ShardedLevel):
+        if isinstance(problem.solver, ShardedLevel | ShardedTwoLevel):
             state = problem.solver.place(state)
     check_fixed_dt(problem, state)
     n_seg = segments if segments is not None else (20 if progress else 1)

@@ -1,4 +1,4 @@
-"""One uniform level decomposed across devices: slabs of logical axis 0, halo exchange, global reductions.
+"""A level decomposed across devices: slabs of logical axis 0, halo exchange, global reductions.
 
 The grid is cut into `parts` equal slabs along logical axis 0 (x on Cartesian grids, r on polar and radial grids,
 so that the theta FFT of the pole filter stays on one device). Every device runs the ordinary `LevelSolver` step
@@ -35,9 +35,11 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from .boundary import AbstractBoundary, GridFields, Periodic
+from .boundary import AbstractBoundary, GridFields, Periodic, pad
 from .geometry import Cartesian, Polar, Radial
 from .geometry.base import RowWindow
+from .hierarchy import CoarseFill, Levels, TwoLevel, _apply, restriction_ghost
+from .limiting import admissible_fraction
 from .physics import Params
 from .state import State
 from .step import LevelSolver, StepInfo
@@ -128,10 +130,7 @@ class ShardedLevel(eqx.Module):
 
     def local_solver(self, index) -> LevelSolver:
         """The solver of slab `index` (traced): the windowed geometry, halos on axis 0."""
-        geo = dataclasses.replace(self.solver.geometry, window=RowWindow(self.count, index * self.count))
-        (lo, hi), *rest = self.solver.boundaries
-        bounds = ((Halo(lo, self.parts), Halo(hi, self.parts)), *rest)
-        return LevelSolver(geo, bounds, self.solver.remesher, self.solver.scheme)
+        return slab_solver(self.solver, self.parts, index)
 
     def _map(self, fn, in_specs, out_specs):
         return jax.shard_map(fn, mesh=self.mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False)
@@ -159,9 +158,168 @@ class ShardedLevel(eqx.Module):
         return jax.tree.map(lambda a, s: jax.device_put(a, NamedSharding(self.mesh, s)), state, spec)
 
 
+def slab_solver(solver: LevelSolver, parts: int, index, edges=None) -> LevelSolver:
+    """Slab `index` (traced) of `parts` of a level: the windowed geometry, halos on the sides of axis 0. `edges`
+    replaces the level's own (lo, hi) conditions of axis 0 (the two-level fine slab's coarse fill)."""
+    count = solver.geometry.shape[0] // parts
+    geo = dataclasses.replace(solver.geometry, window=RowWindow(count, index * count))
+    (lo, hi), *rest = solver.boundaries
+    lo, hi = edges or (lo, hi)
+    return LevelSolver(geo, ((Halo(lo, parts), Halo(hi, parts)), *rest), solver.remesher, solver.scheme)
+
+
+def _rows(a, index, count: int, extra: int, axis: int = 0):
+    """Rows index * count .. + count + 2 extra of a static array (the slab's rows with `extra` padding)."""
+    return jax.lax.dynamic_slice_in_dim(jnp.asarray(a), index * count, count + 2 * extra, axis)
+
+
+class ShardedTwoLevel(eqx.Module):
+    """Two levels with the fine level cut into `parts` slabs of axis 0, one per device, and the coarse level
+    replicated: every device takes the coarse step (the coarse level has 1 / ratio^(d+1) of the fine level's
+    cell updates: 1/64 in the paper's run), so the exchange needs no coarse halo. Prolongation takes the slab's
+    rows of the transfer matrices; restriction adds the slabs' partial sums (`lax.psum`)."""
+
+    two: TwoLevel
+    mesh: Mesh = eqx.field(static=True)
+
+    @property
+    def parts(self) -> int:
+        return int(self.mesh.devices.size)
+
+    @property
+    def count(self) -> int:
+        """Fine rows of axis 0 per slab."""
+        return self.two.fine.geometry.shape[0] // self.parts
+
+    def _local(self, index) -> TwoLevel:
+        """The two levels as slab `index` sees them: its rows of the fine level, of zone 2 and of the prolongation."""
+        two, count = self.two, self.count
+        prolong = (_rows(two.prolong[0], index, count, two.fine.ghost), *two.prolong[1:])
+        return dataclasses.replace(
+            two,
+            fine=slab_solver(two.fine, self.parts, index),
+            prolong=prolong,
+            zone2=_rows(two.zone2, index, count, 0),
+            fine_owned=_rows(two.fine_owned, index, count, 0),
+        )
+
+    def _fine_solver(self, index, old: GridFields, new: GridFields, t0, dt) -> LevelSolver:
+        """The fine slab with the open sides' ghosts filled from the prolonged coarse fields (axis 0: at the
+        domain's edge slab only, halos elsewhere)."""
+        two = self.two
+        fill = CoarseFill(old, new, jnp.asarray(t0), jnp.asarray(dt))
+        bounds = tuple(
+            (fill if ax.lo_open else lo, fill if ax.hi_open else hi)
+            for ax, (lo, hi) in zip(two.axes, two.fine.boundaries, strict=True)
+        )
+        whole = eqx.tree_at(lambda s: s.boundaries, two.fine, bounds)
+        return slab_solver(whole, self.parts, index)
+
+    def _restrict(self, local: TwoLevel, params: Params, coarse: State, fine: State, t, index) -> State:
+        """`TwoLevel.restrict_into` over slabs: each slab remeshes its own fine particles (padded with the
+        domain's closed conditions on the edge slabs only, zeros elsewhere), and the partial sums are added."""
+        two = self.two
+        gr = restriction_ghost(two.axes)
+        geo = local.fine.geometry
+        vol = geo.volumes(gr)
+        zero = GridFields(pad(fine.rho, gr), pad(fine.mom, gr, 1), pad(fine.ener, gr), pad(fine.rho, gr))
+        fields = zero
+        centres = geo.centres(gr)
+        for axis, (ax, (lo, hi)) in enumerate(zip(two.axes, two.fine.boundaries, strict=True)):
+            for side, b, is_open in (("lo", lo, ax.lo_open), ("hi", hi, ax.hi_open)):
+                if is_open:
+                    continue
+                filled = b.fill(fields, axis, side, gr, t, centres, params)
+                if axis == 0:  # only the edge slab has the domain's side; the others' pad rows stay zero
+                    at_edge = index == (0 if side == "lo" else self.parts - 1)
+                    filled = jax.tree.map(lambda f, z, e=at_edge: jnp.where(e, f, z), filled, fields)
+                fields = filled
+        inner = tuple(slice(gr, -gr) for _ in two.axes)
+        cvol = two.coarse.geometry.volumes(0)[two.block]
+        d = geo.vector_dim
+        stacked = jnp.concatenate([fields.rho[None], fields.mom, fields.ener[None]]) * vol
+        cols = lambda m: (_rows(m[0].T, index, self.count, gr).T, *m[1:])  # noqa: E731
+        high = jax.lax.psum(_apply(cols(two.restrict), stacked, 1, inner), AXIS) / cvol
+        low = jax.lax.psum(_apply(cols(two.restrict_positive), stacked, 1, inner), AXIS) / cvol
+        c = admissible_fraction(low, high - low, d)
+        out = low + c * (high - low)
+        rho, mom, ener = out[0], out[1 : 1 + d], out[1 + d]
+        mask = two.restricted[two.block]
+        blk = two.block
+        return State(
+            coarse.rho.at[blk].set(jnp.where(mask, rho, coarse.rho[blk])),
+            coarse.mom.at[(slice(None),) + blk].set(jnp.where(mask, mom, coarse.mom[(slice(None),) + blk])),
+            coarse.ener.at[blk].set(jnp.where(mask, ener, coarse.ener[blk])),
+        )
+
+    def _map(self, fn, in_specs, out_specs):
+        return jax.shard_map(fn, mesh=self.mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False)
+
+    @staticmethod
+    def _spec() -> Levels:
+        return Levels(State(P(), P(), P()), _state_spec())
+
+    def step(self, params: Params, levels: Levels, t, dt) -> tuple[Levels, StepInfo]:
+        """`TwoLevel.step` on every slab: the coarse step (replicated), the fine sub-steps on the slab, the
+        restriction's partial sums added."""
+
+        def local(params, levels, t, dt):
+            index = jax.lax.axis_index(AXIS)
+            two = self._local(index)
+            coarse_new, info_c = two.coarse.step(params, levels.coarse, t, dt)
+            old = two.prolongate(params, levels.coarse, t)
+            new = two.prolongate(params, coarse_new, t + dt)
+            solver = self._fine_solver(index, old, new, t, dt)
+            n = two.time_ratio
+            dt_f = dt / n
+
+            def sub(carry, k):
+                fine, info = carry
+                now = jax.tree.map(lambda o, w: o + (k / n) * (w - o), old, new)
+                fine, info_f = solver.step(params, two.overwrite_zone2(fine, now), t + k * dt_f, dt_f)
+                info = StepInfo(
+                    jnp.maximum(info.max_displacement, info_f.max_displacement),
+                    jnp.minimum(info.min_jacobian, info_f.min_jacobian),
+                )
+                return (fine, info), None
+
+            ks = jnp.arange(n, dtype=levels.fine.rho.dtype)
+            (fine_new, info), _ = jax.lax.scan(sub, (levels.fine, info_c), ks)
+            coarse_new = self._restrict(two, params, coarse_new, fine_new, t + dt, index)
+            info = StepInfo(jax.lax.pmax(info.max_displacement, AXIS), jax.lax.pmin(info.min_jacobian, AXIS))
+            return Levels(coarse_new, fine_new), info
+
+        spec = self._spec()
+        return self._map(local, (P(), spec, P(), P()), (spec, P()))(params, levels, t, dt)
+
+    def stable_dt(self, params: Params, levels: Levels):
+        def local(params, levels):
+            two = self._local(jax.lax.axis_index(AXIS))
+            fine = jax.lax.pmin(two.fine.stable_dt(params, levels.fine, ~two.zone2), AXIS)
+            return jnp.minimum(two.coarse.stable_dt(params, levels.coarse), two.time_ratio * fine)
+
+        return self._map(local, (P(), self._spec()), P())(params, levels)
+
+    def place(self, levels: Levels) -> Levels:
+        """The coarse level on every device, the fine level's slabs one per device."""
+        return jax.tree.map(lambda a, s: jax.device_put(a, NamedSharding(self.mesh, s)), levels, self._spec())
+
+
+def decompose_two(two: TwoLevel, parts: int, devices=None) -> ShardedTwoLevel:
+    """Cut a two-level run's fine level into `parts` slabs of axis 0 (the coarse level replicated)."""
+    devices = _check_cut(two.fine, parts, devices, at_least=restriction_ghost(two.axes))
+    return ShardedTwoLevel(two, Mesh(np.asarray(devices[:parts]), (AXIS,)))
+
+
 def decompose(solver: LevelSolver, parts: int, devices=None) -> ShardedLevel:
     """Cut a uniform level into `parts` slabs of axis 0 over the first `parts` of `devices` (default: all of
     jax's devices, every host's). Raises ValueError naming `parallel.devices` when the cut is impossible."""
+    devices = _check_cut(solver, parts, devices)
+    return ShardedLevel(solver, Mesh(np.asarray(devices[:parts]), (AXIS,)))
+
+
+def _check_cut(solver: LevelSolver, parts: int, devices, at_least: int = 0) -> list:
+    """The devices, after checking that the level can be cut into `parts` slabs (ValueError naming the key)."""
     devices = list(jax.devices() if devices is None else devices)
     geo = solver.geometry
     if not isinstance(geo, Cartesian | Polar | Radial):
@@ -175,9 +333,10 @@ def decompose(solver: LevelSolver, parts: int, devices=None) -> ShardedLevel:
     count = n // parts
     if count % 2:
         raise ValueError(f"parallel.devices: {parts} slabs of {count} cells: a slab needs an even number of cells")
-    if count < solver.ghost:
+    if count < max(solver.ghost, at_least):
         raise ValueError(
-            f"parallel.devices: {parts} slabs of {count} cells are thinner than the {solver.ghost} ghost layers"
+            f"parallel.devices: {parts} slabs of {count} cells are thinner than the {max(solver.ghost, at_least)} "
+            "ghost layers"
         )
     if isinstance(geo, Polar) and geo.pole_rows(solver.ghost).size:
         last = int(geo.pole_rows(solver.ghost)[-1])  # padded row index = rings from the origin + ghost layers
@@ -186,4 +345,4 @@ def decompose(solver: LevelSolver, parts: int, devices=None) -> ShardedLevel:
                 f"parallel.devices: the pole filter's {last - solver.ghost + 1} rings and their {solver.ghost} "
                 f"ghost layers must lie on the first slab, which has {count} rings: use fewer devices"
             )
-    return ShardedLevel(solver, Mesh(np.asarray(devices[:parts]), (AXIS,)))
+    return devices

@@ -17,6 +17,9 @@ CASES = {
     "cartesian2d": ("isentropic_vortex", ["grid.n=[32, 32]", "time.t_end=0.3"]),
     # the fold through the origin and the pole filter on the first slab, the exact inflow on the last
     "noh_polar": ("noh_polar", ["grid.n=[64]", "time.t_end=0.005"]),
+    # two levels: the fine block's 160 rings cut into slabs, the coarse level replicated
+    "two_level_radial": ("noh_radial", ["grid.n=[50]", "refinement.ratio=8", "refinement.extent=[0.4]",
+                                        "time.dt=0.004", "time.t_end=0.04"]),
     # outflow on both ends, float32
     "sod_float32": ("sod", ["grid.n=[64]", "time.t_end=0.05", "precision.x64=false"]),
 }
@@ -33,13 +36,16 @@ def compare(name: str, overrides: list[str], devices: int) -> dict:
     out["failure"] = [one.failure, many.failure]
     out["steps"] = [one.steps, many.steps]
     out["time"] = [one.time, many.time]
-    out["spec"] = str(many.state.rho.sharding.spec)
-    out["devices_used"] = len(many.state.rho.sharding.device_set)
-    out["dtype"] = str(many.state.rho.dtype)
+    finest = many.states[-1]
+    out["spec"] = str(finest.rho.sharding.spec)
+    out["devices_used"] = len(finest.rho.sharding.device_set)
+    out["dtype"] = str(finest.rho.dtype)
     diffs = {}
-    for field in ("rho", "mom", "ener"):
-        a, b = np.asarray(getattr(one.state, field)), np.asarray(getattr(many.state, field))
-        diffs[field] = float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
+    for level, (s1, sn) in enumerate(zip(one.states, many.states, strict=True)):
+        for field in ("rho", "mom", "ener"):
+            a, b = np.asarray(getattr(s1, field)), np.asarray(getattr(sn, field))
+            key = field if len(one.states) == 1 else f"level{level}.{field}"
+            diffs[key] = float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
     out["rel_diff"] = diffs
     out["errors"] = [one.errors(), many.errors()]
     return out

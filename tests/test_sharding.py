@@ -1,6 +1,8 @@
 """A level decomposed over 4 virtual CPU devices equals the one-device run; bad [parallel] input is refused.
 
 The comparison runs in a fresh process (`sharded_runs.py`), since the device count has to be set before jax starts.
+Cases: cartesian2d (periodic: the halo wraps around), polar Noh (fold and pole filter on the first slab, inflow on
+the last), two levels on radial Noh (the fine level cut, the coarse replicated, the restriction summed over slabs).
 Tolerance: 1e-12 relative in float64. The slabs add their sums in another order than one device does, so round-off
 (measured 2e-15 on the vortex, 6e-14 on polar Noh after 10 steps) is all that may differ; a wrong halo or a wrong
 slab offset moves values by the size of the solution's differences, orders of magnitude above it.
@@ -39,7 +41,7 @@ def sharded():
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("case", ["cartesian2d", "noh_polar"])
+@pytest.mark.parametrize("case", ["cartesian2d", "noh_polar", "two_level_radial"])
 def test_sharded_float64_run_equals_one_device(sharded, case):
     out = sharded[case]
     assert out["failure"] == [None, None]
@@ -71,9 +73,14 @@ def test_bad_parallel_config_is_refused(overrides, message):
         load_config("sod", overrides)
 
 
-def test_two_level_run_is_not_decomposed():
-    with pytest.raises(ConfigError, match="parallel.devices: a two-level run"):
-        load_config("noh_paper", ["parallel.devices=2"])
+def test_two_level_fine_slabs_must_hold_the_restriction_stencil():
+    from pgamr_jax.sharding import decompose_two
+
+    two = build(load_config("noh_paper")).solver  # 160 fine rings; restriction reaches 2 coarse = 16 fine cells
+    with pytest.raises(ValueError, match="slabs of 10 cells are thinner than the 16 ghost layers"):
+        decompose_two(two, 16, [object()] * 16)
+    with pytest.raises(ValueError, match="parallel.devices: 3 does not divide the 160 cells"):
+        decompose_two(two, 3, [object()] * 3)
 
 
 def test_more_devices_than_available_is_refused():
