@@ -17,6 +17,10 @@ Outside the step the state is an ordinary global array sharded along axis 0 (`Na
 loop, guard and outputs are the same code as on one device. Sums are added in another order than on one device,
 so results agree to round-off (measured below 1e-12 in float64, tested), not bit for bit.
 
+Two levels (`ShardedTwoLevel`): the fine level is cut as above and the coarse level is replicated, every device
+taking the coarse step (1/64 of the fine level's cell updates in the paper's run). Each slab prolongs the coarse
+solution onto its own rows; the restriction adds the slabs' partial sums (`lax.psum`).
+
 Where it is not exact: the ghost width counts the kernel, operator and interpolation radii, but not the flux
 limiter's neighbour (`limiter_radius`) nor the particle repair's neighbourhood (`repair.py`). Where the limiter
 or the repair acts within about three cells of a slab boundary, the slab sees zero-filled data that the whole
