@@ -161,8 +161,10 @@ class LevelSolver(eqx.Module):
         c = sound_speed(params, state.rho, state.pressure(params))
         return self.geometry.stable_dt(state.velocity(), c, mask)
 
-    def step(self, params: Params, state: State, t, dt) -> tuple[State, StepInfo]:
-        """Advance the level by dt from time t."""
+    def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
+        """The particles at the end of the step from t, before their remesh: (mass, particles, lam, info), on the
+        padded grid (lam: logical displacements in cells). `step` remeshes them; the tests read the exchange
+        with the boundaries from them."""
         g = self.ghost
         vol = self.geometry.volumes(g)
         fields0 = self.padded_fields(params, state, t)
@@ -183,12 +185,19 @@ class LevelSolver(eqx.Module):
         y1 = self._repaired(mass, y0, _combine(y0, dt, scheme.b, ks))
         lam = self.geometry.logical_displacement(y1.delta, g)
         max_lam, min_jac = self._track(max_lam, min_jac, lam, y1, vol)
+        return mass, y1, lam, StepInfo(max_lam, min_jac)
+
+    def step(self, params: Params, state: State, t, dt) -> tuple[State, StepInfo]:
+        """Advance the level by dt from time t."""
+        g = self.ghost
+        vol = self.geometry.volumes(g)
+        mass, y1, lam, info = self.final_particles(params, state, t, dt)
         d = self.geometry.vector_dim
         conserved, _ = self.remesher.remesh_conserved(lam, _stack(mass, y1.mom, y1.ener), d, volumes=vol)
         m, mom, ener = _unstack(conserved, 0, d, 0)
         v = interior(vol, g)
         new = State(*self.geometry.filter_state(interior(m, g) / v, interior(mom, g, 1) / v, interior(ener, g) / v))
-        return new, StepInfo(max_lam, min_jac)
+        return new, info
 
     def _repaired(self, mass, y0: Particles, y: Particles) -> Particles:
         """Particles after an update, with the states that lost positivity repaired as the remesher needs."""

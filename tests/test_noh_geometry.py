@@ -1,5 +1,6 @@
 """Mapped geometries and Noh: exact solution, free-stream preservation at rest, the radial Noh run."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -153,3 +154,41 @@ def test_noh_planar_preset():
     err = run(load_config("noh_planar")).errors()
     assert abs(err["plateau"] - 4.0) <= 0.04 and err["wall_min"] >= 3.9
     assert abs(err["shock_radius"] - 0.2) <= 0.005 and err["rel_l1_rho"] <= 0.01
+
+
+def test_polar_mass_change_is_the_mass_that_entered_through_the_outer_boundary():
+    """polar2d (noh_polar at 40 x 16 rings, warm gas, plain M'4): over 10 steps, the change of the total mass
+    equals what the inflow ghost particles remeshed into the disc minus what the disc's particles remeshed into
+    the outer ghost rows, to 1e-12 relative (measured 2.7e-16; 0.256 entered over the 10 steps). The exchange is
+    read from each step's final particles: M'4 is linear in the mass, so the two transfers are remeshes of the
+    masses of one region each. The fold at r = 0 nets zero (its ghosts are images) and the pole filter keeps each
+    ring's mass."""
+    from pgamr_jax.remesh import remesh
+
+    over = ["grid.n=[40]", "grid.n_theta=16", "time.dt=0.004", "scene.p0=1e-3", "numerics.kernel=mp4"]
+    cfg = load_config("noh_polar", over)
+    problem = build(cfg)
+    solver, params, geo = problem.solver, problem.params, problem.solver.geometry
+    g = solver.ghost
+    rows = np.arange(geo.n_r + 2 * g)[:, None] * np.ones((1, geo.n_theta + 2 * g), int)
+    cols = np.ones((geo.n_r + 2 * g, 1), int) * np.arange(geo.n_theta + 2 * g)[None, :]
+    inside_theta = (cols >= g) & (cols < g + geo.n_theta)
+    disc_rows, outer_rows = (rows >= g) & (rows < g + geo.n_r), rows >= g + geo.n_r
+    disc, outer = disc_rows & inside_theta, outer_rows & inside_theta  # what the step keeps (theta ghosts: images)
+    vol = np.asarray(geo.volumes(0))
+    step = jax.jit(solver.step)
+    final = jax.jit(solver.final_particles)
+    state, t, dt = problem.initial, 0.0, 0.004
+    worst, entered_total = 0.0, 0.0
+    for _ in range(10):
+        mass, _, lam, _ = final(params, state, t, dt)
+        into = remesh(MPrime4(), lam, jnp.where(outer_rows, mass, 0.0))  # sources: their periodic images too
+        out_of = remesh(MPrime4(), lam, jnp.where(disc_rows, mass, 0.0))
+        entered = float(jnp.sum(jnp.where(disc, into, 0.0)) - jnp.sum(jnp.where(outer, out_of, 0.0)))
+        new, _ = step(params, state, t, dt)
+        change = float(np.sum(np.asarray(new.rho) * vol) - np.sum(np.asarray(state.rho) * vol))
+        worst = max(worst, abs(change - entered) / float(np.sum(np.asarray(new.rho) * vol)))
+        entered_total += entered
+        state, t = new, t + dt
+    assert entered_total > 0.1  # about 2 pi (1 + t) u0 R dt per step: mass does come in
+    assert worst <= 1e-12, worst
