@@ -38,9 +38,14 @@ FULL_CUTS = (
     "noh_cartesian 400^2 for the peers, and ours at dt = 0.1 h: minutes each (pyro 200^2 took 44 s before)",
     "sod N >= 1600 for pyro (numpy on an N x 4 strip, its time grows as N^2)",
     "noh_polar two-level and uniform 400 run once each (no repeats): each takes one to two minutes",
+    "noh_polar two-level with the paper's block at fine 1/200: zone 2 leaves the shock at the owned edge",
     "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
 )
 """What the full matrix leaves out so that it fits 30 minutes on 2 shared CPU cores (README says so too)."""
+
+
+PAPER_BLOCK = "polar two-level ratio 8 (the paper's)"
+"""Configuration label of the paper's two-level run (coarse 1/50, fine 1/400, R_f = 0.4)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +96,9 @@ def sod(quick: bool) -> list[Case]:
             for n in ns if not quick else (ns if (x64 and rk == "rk2") else ns[2:3]):
                 over = (f"grid.n=[{n}]", f"numerics.rk={rk}")
                 out.append(Case("sod", "pgamr", f"{rk} {_prec(x64)}", n, "sod", over, x64, repeats=3))
+    for n in ns[:3] if quick else ns:  # the positivity-preserving option with local bounds: more accurate per cell
+        over = (f"grid.n=[{n}]", "numerics.kernel=mp4_limited")
+        out.append(Case("sod", "pgamr", "rk2 mp4_limited f64", n, "sod", over, True, repeats=3))
     for n in (100, 200) if quick else (100, 200, 400, 800):
         out.append(Case("sod", "pyro", "CTU HLLC", n, "sod", (f"grid.n=[{n}]",), repeats=1 if n <= 200 else 0))
     for n in ns[:3] if quick else ns:
@@ -132,18 +140,22 @@ def noh_cartesian(quick: bool) -> list[Case]:
 
 
 def noh_polar(quick: bool) -> list[Case]:
-    """Uniform polar grids (dt = 0.2 dr, as the presets) and the paper's two-level run (fine dr = 1/400; also
-    fine dr = 1/200, coarse 25 rings), cold gas; the paper's own run (p0 = 1e-3) is timed too."""
+    """Uniform polar grids (dt = 0.2 dr, as the presets) and two-level runs, cold gas: the paper's (coarse 1/50,
+    ratio 8, R_f = 0.4), and ratio 4 (coarse 1/50 and 1/100: fine 1/200 with R_f = 0.5 and 1/400 with R_f =
+    0.4), which is the two-level curve of the chart; the paper's own run (p0 = 1e-3) is timed too. The paper's block at
+    fine 1/200 (coarse 1/25) is not run: its zone 2 (28 fine cells = 0.14) leaves the shock at the edge of what
+    the fine level owns (relative L1 0.06, measured)."""
     ns = (50, 100) if quick else (50, 100, 200, 400)
     out = []
     for n in ns:
         over = (f"grid.n=[{n}]", f"time.dt={0.2 / n!r}")
         out.append(Case("noh_polar", "pgamr", "polar uniform", n, "noh_polar", over, repeats=1 if n <= 200 else 0))
     if not quick:
-        coarse = ("grid.n=[25]", "time.dt=0.008")
-        out.append(Case("noh_polar", "pgamr", "polar two-level", 200, "noh_paper_cold", coarse, repeats=1))
-        out.append(Case("noh_polar", "pgamr", "polar two-level", 400, "noh_paper_cold", (), repeats=1, timeout_s=900))
-        out.append(Case("noh_polar", "pgamr", "polar two-level p0 = 1e-3 (paper)", 400, "noh_paper", (), repeats=0))
+        for n, r_f in ((200, 0.5), (400, 0.4)):  # the fine 1/200 block is wider: zone 2 is 28 of its cells
+            coarse = (f"grid.n=[{n // 4}]", "refinement.ratio=4", f"time.dt={0.8 / n!r}", f"refinement.extent=[{r_f}]")
+            out.append(Case("noh_polar", "pgamr", "polar two-level ratio 4", n, "noh_paper_cold", coarse, repeats=1))
+        out.append(Case("noh_polar", "pgamr", PAPER_BLOCK, 400, "noh_paper_cold", (), repeats=1, timeout_s=900))
+        out.append(Case("noh_polar", "pgamr", PAPER_BLOCK + ", p0 = 1e-3 (paper)", 400, "noh_paper", (), repeats=0))
     return out
 
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .cases import CHARTS, ERROR_KEY
+from .cases import CHARTS, ERROR_KEY, PAPER_BLOCK
 
 Curve = list[tuple[int, float, float]]
 """(n, steady wall time, error), sorted by n."""
@@ -146,15 +146,27 @@ def summarise(records: list[dict]) -> dict:
         out["throughput"] = t
     polar = {r["id"]: r for r in records if r["case"]["problem"] == "noh_polar" and r.get("status") == "ok"}
     fine = polar.get("noh_polar/pgamr/polar uniform/400")
-    two = polar.get("noh_polar/pgamr/polar two-level/400")
+    two = polar.get(f"noh_polar/pgamr/{PAPER_BLOCK}/400")
     if two is not None:
-        paper = polar.get("noh_polar/pgamr/polar two-level p0 = 1e-3 (paper)/400")
+        paper = polar.get(f"noh_polar/pgamr/{PAPER_BLOCK}, p0 = 1e-3 (paper)/400")
         tl = {"two_level": _brief(two), "paper_p0_1e-3": _brief(paper)}
         if fine is not None:
             tl["uniform_fine"] = _brief(fine)
             tl["speedup_steady"] = fine["wall_s"] / two["wall_s"]
             tl["speedup_including_compile"] = fine["total_first_s"] / two["total_first_s"]
             tl["rel_l1_two_level_over_uniform"] = two["errors"]["rel_l1_rho"] / fine["errors"]["rel_l1_rho"]
+        cs = curves(records, "noh_2d")
+        uniform_curve = cs.get(("pgamr", "polar uniform"))
+        if uniform_curve:
+            # the uniform polar runs as the "peer": above 1, the two-level run is faster at equal error
+            paper_point = [(400, two["wall_s"], two["errors"]["rel_l1_rho"])]
+            t_uniform = time_at_error(uniform_curve, paper_point[0][2])
+            if t_uniform is not None:
+                tl["paper_block_uniform_time_at_its_error"] = t_uniform
+                tl["paper_block_speedup_at_equal_error"] = t_uniform / two["wall_s"]
+            ratio4 = cs.get(("pgamr", "polar two-level ratio 4"))
+            if ratio4 and len(ratio4) >= 2:
+                tl["ratio_4_vs_uniform_at_equal_error"] = compare(ratio4, uniform_curve)
         out["two_level"] = tl
     ours = [r for r in records if r["case"]["code"] == "pgamr" and r.get("status") == "ok"]
     if ours:
