@@ -102,25 +102,14 @@ def _collisions(mass: Array, floor: Array, mom: Array, ener: Array, axes: tuple[
     return mom, ener
 
 
-def _box_sum_ordered(f: Array, radius: int, axes: tuple[int, ...]) -> Array:
-    total = f
-    for axis in axes:
-        line = total
-        for k in range(1, radius + 1):
-            line = line + shift(total, _offset(axis, f.ndim, k), 0) + shift(total, _offset(axis, f.ndim, -k), 0)
-        total = line
-    return total
-
-
 def _box_sum(f: Array, radius: int) -> Array:
-    """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond);
-    separable: one pass of 2 radius shifts per axis. In 2D the mean of the axis-0-first and axis-1-first sums,
-    which is bitwise symmetric under transpose for a symmetric f (one order alone rounds differently on the two
-    sides of the diagonal)."""
-    if f.ndim == 1:
-        return _box_sum_ordered(f, radius, (0,)) - f
-    orders = (tuple(range(f.ndim)), tuple(reversed(range(f.ndim))))
-    return 0.5 * (_box_sum_ordered(f, radius, orders[0]) + _box_sum_ordered(f, radius, orders[1])) - f
+    """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond).
+
+    One `reduce_window` (a single XLA op) rather than a sum of shifted copies: three box sums at two call sites
+    per RK2 step made that a large program (noh_polar at 200 rings compiled in 8.9 s with it, 7.5 s without)."""
+    window = (2 * radius + 1,) * f.ndim
+    total = jax.lax.reduce_window(f, 0.0, jax.lax.add, window, (1,) * f.ndim, [(radius, radius)] * f.ndim)
+    return total - f
 
 
 def _donate(mass: Array, floor: Array, mom: Array, ener: Array) -> Array:

@@ -209,7 +209,8 @@ def test_step_radius_counts_the_repair():
 
 def test_repair_is_bitwise_symmetric_about_the_diagonal():
     """A state symmetric under transpose (x <-> y, momentum components swapped) stays so bit for bit through the
-    repair evaluated op by op: collisions average the x-first and y-first orders, the donation's box sums too."""
+    repair evaluated op by op: collisions average the x-first and y-first orders, and the donation's window
+    sums are symmetric."""
     from pgamr_jax.repair import _repair
 
     mass, mom0, ener0, mom, ener = _particles((20, 20), 1)
