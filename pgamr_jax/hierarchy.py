@@ -257,24 +257,35 @@ class TwoLevel(eqx.Module):
             jnp.where(z, fields.ener[inner], fine.ener),
         )
 
-    def restrict_into(self, params: Params, coarse: State, fine: State, t) -> State:
-        """Coarse cells whose transfer stencil lies in fine zone 1 get the fine particles remeshed onto them."""
+    def restriction_fields(self, params: Params, fine: State, t, geo=None, at_edge=None) -> tuple[GridFields, Array]:
+        """The fine state padded by the restriction ghost with the domain's closed sides filled, and the padded
+        volumes. `geo` is the fine geometry (a slab's, when decomposed); `at_edge(axis, side)`, when given, says
+        where a closed side is the domain's (traced; None: everywhere), elsewhere the pad stays zero."""
         gr = restriction_ghost(self.axes)
-        geo = self.fine.geometry
-        vol = geo.volumes(gr)
+        geo = self.fine.geometry if geo is None else geo
         fields = GridFields(pad(fine.rho, gr), pad(fine.mom, gr, 1), pad(fine.ener, gr), pad(fine.rho, gr))
         centres = geo.centres(gr)
         for axis, (ax, (lo, hi)) in enumerate(zip(self.axes, self.fine.boundaries, strict=True)):
-            if not ax.lo_open:
-                fields = lo.fill(fields, axis, "lo", gr, t, centres, params)
-            if not ax.hi_open:
-                fields = hi.fill(fields, axis, "hi", gr, t, centres, params)
-        inner = tuple(slice(gr, -gr) for _ in self.axes)
-        cvol = self.coarse.geometry.volumes(0)[self.block]
-        d = self.fine.geometry.vector_dim
+            for side, b, is_open in (("lo", lo, ax.lo_open), ("hi", hi, ax.hi_open)):
+                if is_open:
+                    continue
+                filled = b.fill(fields, axis, side, gr, t, centres, params)
+                edge = None if at_edge is None else at_edge(axis, side)
+                if edge is not None:
+                    filled = jax.tree.map(lambda f, z, e=edge: jnp.where(e, f, z), filled, fields)
+                fields = filled
+        return fields, geo.volumes(gr)
+
+    def restriction_sources(self, fields: GridFields, vol) -> tuple[Array, tuple[slice, ...], Array]:
+        """The stacked fine extensive quantities, the interior window of the transfer and the coarse volumes."""
+        gr = restriction_ghost(self.axes)
         stacked = jnp.concatenate([fields.rho[None], fields.mom, fields.ener[None]]) * vol
-        high = _apply(self.restrict, stacked, 1, inner) / cvol
-        low = _apply(self.restrict_positive, stacked, 1, inner) / cvol
+        return stacked, tuple(slice(gr, -gr) for _ in self.axes), self.coarse.geometry.volumes(0)[self.block]
+
+    def restricted_state(self, coarse: State, high: Array, low: Array) -> State:
+        """The coarse state with its restricted cells set to the M'4 transfer `high`, blended toward the positive
+        transfer `low` where `high` is inadmissible (both stacked densities over the block)."""
+        d = self.fine.geometry.vector_dim
         c = admissible_fraction(low, high - low, d)  # 1 wherever M'4's transfer is admissible
         out = low + c * (high - low)
         rho, mom, ener = out[0], out[1 : 1 + d], out[1 + d]
@@ -285,6 +296,13 @@ class TwoLevel(eqx.Module):
             coarse.mom.at[(slice(None),) + blk].set(jnp.where(mask, mom, coarse.mom[(slice(None),) + blk])),
             coarse.ener.at[blk].set(jnp.where(mask, ener, coarse.ener[blk])),
         )
+
+    def restrict_into(self, params: Params, coarse: State, fine: State, t) -> State:
+        """Coarse cells whose transfer stencil lies in fine zone 1 get the fine particles remeshed onto them."""
+        stacked, inner, cvol = self.restriction_sources(*self.restriction_fields(params, fine, t))
+        high = _apply(self.restrict, stacked, 1, inner) / cvol
+        low = _apply(self.restrict_positive, stacked, 1, inner) / cvol
+        return self.restricted_state(coarse, high, low)
 
     def fine_solver(self, old: GridFields, new: GridFields, t0, dt) -> LevelSolver:
         """The fine level with its open sides' ghosts filled from the prolonged coarse fields."""

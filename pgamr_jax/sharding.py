@@ -39,11 +39,10 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from .boundary import AbstractBoundary, GridFields, Periodic, pad
+from .boundary import AbstractBoundary, GridFields, Periodic
 from .geometry import Cartesian, Polar, Radial
 from .geometry.base import RowWindow
-from .hierarchy import CoarseFill, Levels, TwoLevel, _apply, restriction_ghost
-from .limiting import admissible_fraction
+from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost
 from .physics import Params
 from .state import State
 from .step import LevelSolver, StepInfo
@@ -210,51 +209,23 @@ class ShardedTwoLevel(eqx.Module):
     def _fine_solver(self, index, old: GridFields, new: GridFields, t0, dt) -> LevelSolver:
         """The fine slab with the open sides' ghosts filled from the prolonged coarse fields (axis 0: at the
         domain's edge slab only, halos elsewhere)."""
-        two = self.two
-        fill = CoarseFill(old, new, jnp.asarray(t0), jnp.asarray(dt))
-        bounds = tuple(
-            (fill if ax.lo_open else lo, fill if ax.hi_open else hi)
-            for ax, (lo, hi) in zip(two.axes, two.fine.boundaries, strict=True)
-        )
-        whole = eqx.tree_at(lambda s: s.boundaries, two.fine, bounds)
-        return slab_solver(whole, self.parts, index)
+        return slab_solver(self.two.fine_solver(old, new, t0, dt), self.parts, index)
 
     def _restrict(self, local: TwoLevel, params: Params, coarse: State, fine: State, t, index) -> State:
         """`TwoLevel.restrict_into` over slabs: each slab remeshes its own fine particles (padded with the
         domain's closed conditions on the edge slabs only, zeros elsewhere), and the partial sums are added."""
         two = self.two
+
+        def at_edge(axis, side):  # only the edge slab has the domain's side of axis 0; the others' pads stay zero
+            return (index == (0 if side == "lo" else self.parts - 1)) if axis == 0 else None
+
+        fields, vol = two.restriction_fields(params, fine, t, local.fine.geometry, at_edge)
+        stacked, inner, cvol = two.restriction_sources(fields, vol)
         gr = restriction_ghost(two.axes)
-        geo = local.fine.geometry
-        vol = geo.volumes(gr)
-        zero = GridFields(pad(fine.rho, gr), pad(fine.mom, gr, 1), pad(fine.ener, gr), pad(fine.rho, gr))
-        fields = zero
-        centres = geo.centres(gr)
-        for axis, (ax, (lo, hi)) in enumerate(zip(two.axes, two.fine.boundaries, strict=True)):
-            for side, b, is_open in (("lo", lo, ax.lo_open), ("hi", hi, ax.hi_open)):
-                if is_open:
-                    continue
-                filled = b.fill(fields, axis, side, gr, t, centres, params)
-                if axis == 0:  # only the edge slab has the domain's side; the others' pad rows stay zero
-                    at_edge = index == (0 if side == "lo" else self.parts - 1)
-                    filled = jax.tree.map(lambda f, z, e=at_edge: jnp.where(e, f, z), filled, fields)
-                fields = filled
-        inner = tuple(slice(gr, -gr) for _ in two.axes)
-        cvol = two.coarse.geometry.volumes(0)[two.block]
-        d = geo.vector_dim
-        stacked = jnp.concatenate([fields.rho[None], fields.mom, fields.ener[None]]) * vol
         cols = lambda m: (_rows(m[0].T, index, self.count, gr).T, *m[1:])  # noqa: E731
         high = jax.lax.psum(_apply(cols(two.restrict), stacked, 1, inner), AXIS) / cvol
         low = jax.lax.psum(_apply(cols(two.restrict_positive), stacked, 1, inner), AXIS) / cvol
-        c = admissible_fraction(low, high - low, d)
-        out = low + c * (high - low)
-        rho, mom, ener = out[0], out[1 : 1 + d], out[1 + d]
-        mask = two.restricted[two.block]
-        blk = two.block
-        return State(
-            coarse.rho.at[blk].set(jnp.where(mask, rho, coarse.rho[blk])),
-            coarse.mom.at[(slice(None),) + blk].set(jnp.where(mask, mom, coarse.mom[(slice(None),) + blk])),
-            coarse.ener.at[blk].set(jnp.where(mask, ener, coarse.ener[blk])),
-        )
+        return two.restricted_state(coarse, high, low)
 
     def _map(self, fn, in_specs, out_specs):
         return jax.shard_map(fn, mesh=self.mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False)
