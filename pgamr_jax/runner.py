@@ -160,24 +160,18 @@ def build(cfg: Config) -> Problem:
     params = make_params(cfg)
     tc = TimeControl(t_end=cfg.time.t_end, dt=cfg.time.dt, cfl=cfg.time.cfl)
     if cfg.refinement is None:
-        initial = scene.initial(geometry, params)
-        if cfg.devices > 1:
-            try:
-                sharded = decompose(solver, cfg.devices)
-            except ValueError as err:
-                raise ConfigError(err) from None
-            return Problem(cfg, scene, sharded, params, tc, sharded.place(initial))
-        return Problem(cfg, scene, solver, params, tc, initial)
-    ref = cfg.refinement
-    two = TwoLevel.build(solver, block_axes(geometry, tuple(ref.extent), ref.ratio))
-    initial = two.initial(lambda g: scene.initial(g, params))
+        stepper, initial, split = solver, scene.initial(geometry, params), decompose
+    else:
+        ref = cfg.refinement
+        stepper = TwoLevel.build(solver, block_axes(geometry, tuple(ref.extent), ref.ratio))
+        initial, split = stepper.initial(lambda g: scene.initial(g, params)), decompose_two
     if cfg.devices > 1:
         try:
-            sharded = decompose_two(two, cfg.devices)
+            stepper = split(stepper, cfg.devices)
         except ValueError as err:
             raise ConfigError(err) from None
-        return Problem(cfg, scene, sharded, params, tc, sharded.place(initial))
-    return Problem(cfg, scene, two, params, tc, initial)
+        initial = stepper.place(initial)
+    return Problem(cfg, scene, stepper, params, tc, initial)
 
 
 def set_precision(cfg: Config) -> None:
