@@ -161,6 +161,32 @@ def admissible_fraction(base: Array, push: Array, n_mom: int, bounds=None) -> Ar
     return jnp.where(ok, c_rho * c_e, 0.0)
 
 
+def _flux_size(phi: Array, scale: Array) -> Array:
+    """A dimensionless size of stacked face fluxes: sum over components of |Phi_c| / scale_c."""
+    return sum(jnp.abs(phi[c]) / scale[c] for c in range(phi.shape[0]))
+
+
+def axis_shares(base: Array, fluxes: list[Array], n_mom: int) -> list[Array]:
+    """Per cell and axis, the factor 2 / w_a of the bar states U_low -/+ (2 / w_a) Phi, with the convex weights
+    w_a of the axes proportional to the size of their antidiffusive fluxes (sum w_a = 1; 1 / ndim where no
+    flux). An axis without flux then takes no share: a flow along one axis of a 2D grid is limited as in 1D."""
+    ndim = len(fluxes)
+    rho, ener = base[0], base[1 + n_mom]
+    ok = (rho > 0.0) & (ener > 0.0)
+    rho_s, ener_s = jnp.where(ok, rho, 1.0), jnp.where(ok, ener, 1.0)
+    mom_s = jnp.sqrt(rho_s * ener_s)
+    scale = jnp.stack([rho_s] + [mom_s] * n_mom + [ener_s])
+    sizes = []
+    for a, phi in enumerate(fluxes):
+        sizes.append(_flux_size(phi, scale) + _flux_size(shift(phi, (1,), 1 + a), scale))
+    total = sum(sizes)
+    out = []
+    for size in sizes:
+        used = ok & (size > 0.0)
+        out.append(jnp.where(used, 2.0 * total / jnp.where(used, size, 1.0), jnp.where(ok, 0.0, 2.0 * ndim)))
+    return out
+
+
 def _exchange(u: Array, vol: Array, axis: int, c: float) -> Array:
     """Face fluxes (j -> j + 1, stored at j) of a positive exchange between neighbouring nodes: node j sends the
     fraction c min(V_j, V_j+1) / V_j of its state, so the net flux c min(V) (U_j / V_j - U_j+1 / V_j+1) is a
@@ -209,6 +235,7 @@ def positive_remesh(
             base = base - _face_divergence(phi, 1 + a)
         fluxes = [phi - x for phi, x in zip(fluxes, exchange, strict=True)]
     n = 2 * ndim
+    split = axis_shares(base, fluxes, n_mom) if ndim > 1 else None
     correction = None
     bounds = None
     if bounded:  # local extremum diminishing: within the range of the low-order state and the particles nearby
@@ -218,9 +245,13 @@ def positive_remesh(
         bounds = (lo, hi) if volumes is None else (lo * volumes, hi * volumes)
     for a, phi in enumerate(fluxes):
         ax = 1 + a
-        left = admissible_fraction(base, -n * phi, n_mom, bounds)
+        if split is None:
+            k_left = k_right = n
+        else:
+            k_left, k_right = split[a], shift(split[a], (-1,), a)
+        left = admissible_fraction(base, -k_left * phi, n_mom, bounds)
         rb = None if bounds is None else (shift(bounds[0], (-1,), a), shift(bounds[1], (-1,), a))
-        right = admissible_fraction(shift(base, (-1,), ax), n * phi, n_mom, rb)
+        right = admissible_fraction(shift(base, (-1,), ax), k_right * phi, n_mom, rb)
         div = _face_divergence(jnp.minimum(left, right) * phi, ax)
         correction = div if correction is None else correction + div
     return base - correction

@@ -142,3 +142,32 @@ def test_limited_remesh_protects_the_lax_contact():
     rho = np.asarray(carry.state.rho)
     assert abs(rho.min() - 0.345) <= 0.05 * 0.345 and rho.max() <= 1.02 * 1.304
     assert l1_rho(scene, carry, geo) < 1.0e-2
+
+
+@pytest.mark.parametrize("base", list(BASES))
+def test_2d_limiter_on_a_flow_along_one_axis_is_the_1d_limiter(base):
+    """Data and displacements varying along x only, on a 2D grid: the limited remesh of every row equals the 1D
+    limited remesh to round-off. The bar states split their convex weight between the axes in proportion to the
+    axes' antidiffusive fluxes, so the axis without flux takes none (with an equal split, U -/+ 4 Phi instead of
+    1D's U -/+ 2 Phi, the 2D limiter cut the same fluxes harder: polar Noh differed from radial by 10 %)."""
+    rng = np.random.default_rng(5)
+    q1 = _strong_jumps((64,), rng)
+    lam1 = np.zeros((1, 64))
+    lam1[0, MARGIN:-MARGIN] = rng.uniform(-0.9, 0.9, 64 - 2 * MARGIN)
+    kw1, kw2 = dict(BASES[base]), dict(BASES[base])
+    ny = 6
+    if kw1:
+        vol = np.ones(64)
+        vol[MARGIN:-MARGIN] = rng.uniform(0.5, 2.0, 64 - 2 * MARGIN)
+        kw1["volumes"] = jnp.asarray(vol)
+        kw2["volumes"] = jnp.asarray(np.repeat(vol[:, None], ny, axis=1))
+    one = np.asarray(positive_remesh(jnp.asarray(lam1), jnp.asarray(q1), 1, **kw1))
+    plain = np.asarray(remesh(MPrime4(), jnp.asarray(lam1), jnp.asarray(q1)))
+    assert np.max(np.abs(one - plain)) > 1e-2 * np.max(np.abs(plain))  # the limiter acts on this data
+    rows = lambda a: np.repeat(a[:, :, None], ny, axis=2)  # noqa: E731
+    q2 = np.concatenate([rows(q1[:2]), np.zeros((1, 64, ny)), rows(q1[2:])])
+    lam2 = np.concatenate([rows(lam1), np.zeros((1, 64, ny))])
+    two = np.asarray(positive_remesh(jnp.asarray(lam2), jnp.asarray(q2), 2, **kw2))
+    inner = slice(1, -1)  # the first and last rows miss the particles beyond the array
+    np.testing.assert_allclose(two[[0, 1, 3]][:, :, inner], rows(one)[:, :, inner], rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(two[2], 0.0, atol=1e-15)

@@ -93,15 +93,55 @@ def test_polar_geometry_builds_from_config():
     assert isinstance(lo, AxisFold) and isinstance(t_lo, Periodic)
 
 
-def test_noh_polar_coarse_keeps_angular_symmetry():
-    """noh_polar at dr = 1/100 (dt = 2e-3, t = 0.6): angular symmetry to 1e-10 (measured 2.7e-13) with the pole
-    filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0167, 0.2032). The full
-    dr = 1/400 preset (measured 0.0044, plateau 15.82, shock 0.2008, asymmetry 4.9e-12) is a benchmark."""
-    result = run(load_config("noh_polar", ["grid.n=[100]", "time.dt=0.002"]))
+def test_noh_polar_coarse_keeps_angular_symmetry_and_is_the_radial_run():
+    """noh_polar at dr = 1/100 (dt = 2e-3, t = 0.6): angular symmetry to 1e-10 (measured 2.9e-13) with the pole
+    filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0140, 0.2030); and its ring average
+    equals noh_radial (k = 2) at the same dr: max relative density difference over r > 0.05 at most 1e-10
+    (measured 1.5e-13; the issue's bar is 1 %). The full dr = 1/400 presets (measured: 6.6e-12 apart; relative L1
+    0.00368, plateau 15.84, shock 0.2008, wall minimum 15.60, asymmetry 5.1e-12) are a benchmark."""
+    over = ["grid.n=[100]", "time.dt=0.002"]
+    result = run(load_config("noh_polar", over))
     assert result.failure is None
     err = result.errors()
     assert err["asymmetry"] <= 1e-10
     assert err["rel_l1_rho"] <= 0.02 and abs(err["shock_radius"] - 0.2) <= 0.005
+    radial = run(load_config("noh_radial", over))
+    r = (np.arange(100) + 0.5) / 100
+    ring = np.asarray(result.state.rho).mean(axis=1)
+    rel = np.abs(ring - np.asarray(radial.state.rho)) / np.asarray(radial.state.rho)
+    assert np.max(rel[r > 0.05]) <= 1e-10
+
+
+def _polar_and_radial_fields(n=24, n_theta=16):
+    """The same f(r) and radial vector field v(r) e_r on polar2d and on radial1d (k = 2), padded by 3 layers."""
+    ghost = 3
+    polar, radial = Polar(n, n_theta, 1.0), Radial(n, 1.0, 2)
+    r = (np.arange(-ghost, n + ghost) + 0.5) / n  # signed: the ghost rows lie across the origin
+    f = 1.0 + np.cos(3.0 * r) + r**2
+    v = r * np.exp(-r)  # odd in r: the image of a radial field across the origin
+    th = (np.arange(-ghost, n_theta + ghost) + 0.5) * polar.dtheta
+    e_r = np.stack([np.cos(th), np.sin(th)])[:, None, :]
+    f2 = jnp.asarray(np.repeat(f[:, None], th.size, axis=1))
+    v2 = jnp.asarray(v[None, :, None] * e_r)
+    return polar, radial, f, v, f2, v2, e_r, ghost
+
+
+def test_polar_operators_on_fields_of_r_are_the_radial_operators():
+    """For f(r) and v(r) e_r the polar gradient, divergence and diffusion equal radial1d's (k = 2) on every
+    physical ring to round-off, the first ring included: the gradient is centred in r, and the chord faces' sums
+    are divided by 2 r dr sin(dtheta / 2), the area they enclose in the operators' sense."""
+    polar, radial, f, v, f2, v2, e_r, g = _polar_and_radial_fields()
+    inner = slice(g, -g)
+    grad_p = np.sum(np.asarray(polar.gradient(f2)) * e_r, axis=0)[inner]
+    grad_r = np.asarray(radial.gradient(jnp.asarray(f)))[0][inner]
+    np.testing.assert_allclose(grad_p, grad_r[:, None] * np.ones_like(grad_p), rtol=1e-12, atol=1e-12)
+    div_p = np.asarray(polar.divergence(v2))[inner]
+    div_r = np.asarray(radial.divergence(jnp.asarray(v)[None]))[inner]
+    np.testing.assert_allclose(div_p, div_r[:, None] * np.ones_like(div_p), rtol=1e-12, atol=1e-12)
+    kappa = 0.5 + f
+    dif_p = np.asarray(polar.diffusion(jnp.asarray(kappa[:, None] * np.ones(f2.shape)), f2))[inner]
+    dif_r = np.asarray(radial.diffusion(jnp.asarray(kappa), jnp.asarray(f)))[inner]
+    np.testing.assert_allclose(dif_p, dif_r[:, None] * np.ones_like(dif_p), rtol=1e-12, atol=1e-12)
 
 
 def test_noh_cartesian_coarse_is_symmetric_about_the_diagonal():

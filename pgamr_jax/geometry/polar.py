@@ -6,10 +6,12 @@ frame of their own cell, with a signed radius: a particle that crosses the origi
 which is the same point as |r| at theta + pi. Ghost rows below r = 0 are rows 0, 1, ... rotated by pi (the
 `AxisFold` boundary), so gathering from them is the fold of deposits through the origin and conserves mass.
 
-Operators are finite volumes with straight (chord) radial faces of length 2 |r| sin(dtheta / 2) and radial
-faces' normals e_r(theta_j): then the faces of every cell close exactly (sum of n dA = 0), so a uniform pressure
-exerts no force and a uniform velocity has no divergence (free-stream preservation to round-off), and the face
-at r = 0 has zero length (zero flux through the origin). Gradients and divergences are in Cartesian components.
+Divergence and diffusion are finite volumes with straight (chord) radial faces of length 2 |r| sin(dtheta / 2)
+and radial faces' normals e_r(theta_j): then the faces of every cell close exactly (sum of n dA = 0), so a
+uniform velocity has no divergence (free-stream preservation to round-off), and the face at r = 0 has zero
+length (zero flux through the origin). The gradient is centred in r and theta (zero for a uniform pressure).
+Vectors are in Cartesian components. For a field that depends on r only, every operator equals radial1d's
+(k = 2) to round-off, so the polar run of a symmetric scene is its 1D model's (tested).
 Operators are exact on the physical rows; ghost-row values are replaced by their images (see `AxisFold`).
 """
 
@@ -84,6 +86,15 @@ class Polar(AbstractGeometry):
         vol = np.broadcast_to(r * self.dr * self.dtheta, (r.shape[0], self.n_theta + 2 * ghost)).copy()
         return jnp.asarray(rows(self.window, vol, ghost))
 
+    def _operator_volumes(self, ghost: int):
+        """What the face sums are divided by: 2 |r| dr sin(dtheta / 2), the sector area r dr dtheta times
+        sin(dtheta / 2) / (dtheta / 2), consistent with the chord faces (the divergence of u = x is then exactly
+        2, as on radial1d; with the sector area it is 0.05 % short at dtheta = 6 degrees). Masses use the sector
+        area (`volumes`), which tiles the disc exactly."""
+        r = np.abs(self._r(ghost))[:, None]
+        vol = 2.0 * r * self.dr * math.sin(0.5 * self.dtheta) * np.ones((1, self.n_theta + 2 * ghost))
+        return jnp.asarray(rows(self.window, vol, ghost))
+
     def _chord(self, ghost: int):
         """Length of the radial face i + 1/2 (a chord), shape (n_r_padded, 1)."""
         r_face = np.abs(self._r(ghost) + 0.5 * self.dr)
@@ -116,25 +127,23 @@ class Polar(AbstractGeometry):
         _, e_t_face = self._basis(g, 0.5)
         v_r = component_sum(operators.face_average(v, 1) * e_r)
         v_t = component_sum(operators.face_average(v, 2) * e_t_face)
-        return self._face_sums(v_r, v_t, g) / self.volumes(g)
+        return self._face_sums(v_r, v_t, g) / self._operator_volumes(g)
 
     def gradient(self, f):
+        """Centred differences in r and theta, (df/dr) e_r + (1 / r)(df/dtheta) e_theta (signed r in the ghost
+        rows, which lie across the origin): zero for a uniform f, and for f(r) the radial1d gradient exactly
+        (the finite-volume form adds (f_i+1 - 2 f_i + f_i-1) / 4r, which doubles the first ring's gradient)."""
         g = self._ghost_of(f)
-        e_r, _ = self._basis(g)
-        _, e_t_face = self._basis(g, 0.5)
-        f_r = operators.face_average(f, 0)
-        f_t = operators.face_average(f, 1)
-        comps = []
-        for c in range(2):
-            comps.append(self._face_sums(f_r * e_r[c], f_t * e_t_face[c], g))
-        return jnp.stack(comps) / self.volumes(g)
+        e_r, e_t = self._basis(g)
+        r = jnp.asarray(rows(self.window, self._r(g), g))[:, None]
+        return operators.central(f, 0, self.dr) * e_r + operators.central(f, 1, self.dtheta) / r * e_t
 
     def diffusion(self, kappa, f):
         g = self._ghost_of(f)
         r_abs = jnp.asarray(rows(self.window, np.abs(self._r(g)), g))[:, None]
         flux_r = operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
         flux_t = operators.face_average(kappa, 1) * operators.forward(f, 1) / (r_abs * self.dtheta)
-        return self._face_sums(flux_r, flux_t, g) / self.volumes(g)
+        return self._face_sums(flux_r, flux_t, g) / self._operator_volumes(g)
 
     def pole_rows(self, ghost: int) -> np.ndarray:
         """Rows of the padded whole disc (ghost layers first) that the pole filter touches: those whose arc
