@@ -214,13 +214,15 @@ def positive_remesh(
     base: str | tuple[str, ...] = "bspline",
     volumes: Array | None = None,
     diffusion: float = 0.0,
+    split_by_flux: bool = False,
 ) -> Array:
     """Remesh stacked extensive states (m, m u, m E) with M'4, limited so that rho > 0 and rho e > 0.
 
     With `bounded`, each node's density also stays within the range of the low-order result and of the particles
     in its 3^d neighbourhood (Zalesak's bounds): no new extrema at contacts, where viscosity does not act.
     `volumes` are the cells' (each particle's mass is its cell's density times that volume); without them masses
-    are compared, which is the same only where the volumes are equal (Cartesian grids).
+    are compared, which is the same only where the volumes are equal (Cartesian grids). With `split_by_flux`, the
+    bar states' convex weights go to the axes in proportion to their fluxes (`axis_shares`), else equally.
     """
     ndim = lam.shape[0]
     def low_and_fluxes(lam, u):
@@ -235,7 +237,7 @@ def positive_remesh(
             base = base - _face_divergence(phi, 1 + a)
         fluxes = [phi - x for phi, x in zip(fluxes, exchange, strict=True)]
     n = 2 * ndim
-    split = axis_shares(base, fluxes, n_mom) if ndim > 1 else None
+    split = axis_shares(base, fluxes, n_mom) if ndim > 1 and split_by_flux else None
     correction = None
     bounds = None
     if bounded:  # local extremum diminishing: within the range of the low-order state and the particles nearby
@@ -269,6 +271,10 @@ class PositiveRemesher(AbstractRemesher):
     repair_particles: bool = eqx.field(static=True, default=True)
     diffusion: float = eqx.field(static=True, default=0.0)
     """c of the positive exchange added to the base (0: none; EXCHANGE with base "hat": exact at rest on any grid)."""
+    split_by_flux: bool = eqx.field(static=True, default=False)
+    """Split the bar states' weights between the axes by their fluxes (`axis_shares`): polar grids, where a
+    symmetric flow moves along r only and the 1D model must be reproduced. On Cartesian Noh the equal split
+    measured better (relative L1 at 200^2: 0.00856 equal, 0.0097 split), so it stays the default there."""
 
     @property
     def limiter_radius(self) -> int:
@@ -286,5 +292,7 @@ class PositiveRemesher(AbstractRemesher):
         return repair_particles(mass, mom0, ener0, mom, ener)
 
     def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None):
-        out = positive_remesh(lam, conserved, n_mom, self.bounded, self.base, volumes, self.diffusion)
+        out = positive_remesh(
+            lam, conserved, n_mom, self.bounded, self.base, volumes, self.diffusion, self.split_by_flux
+        )
         return out, None if extra is None else remesh(self.kernel, lam, extra)

@@ -96,6 +96,15 @@ the B-spline base changes densities near the origin and lets mass in at the oute
 first repairs the particles that the update left below the internal-energy floor (`repair.py`)."""
 
 
+def remesher_for(cfg: Config, geometry: AbstractGeometry) -> AbstractRemesher:
+    """`numerics.kernel`'s remesher; on polar grids a positive one splits its limiter between the axes by their
+    fluxes, so that a symmetric run is its radial1d model (docs/design-decisions.md)."""
+    remesher = REMESHERS[cfg.numerics.kernel]
+    if isinstance(remesher, PositiveRemesher) and isinstance(geometry, Polar):
+        remesher = dataclasses.replace(remesher, split_by_flux=True)
+    return remesher
+
+
 def dtype_of(cfg: Config):
     return jnp.float64 if cfg.precision.x64 else jnp.float32
 
@@ -156,7 +165,7 @@ def build(cfg: Config) -> Problem:
         raise RuntimeError("precision.x64 = true but jax_enable_x64 is off: call pgamr_jax.set_precision(cfg)")
     geometry = make_geometry(cfg)
     scene = make_scene(cfg, geometry)
-    solver = LevelSolver(geometry, scene.boundaries(geometry), REMESHERS[cfg.numerics.kernel], SCHEMES[cfg.numerics.rk])
+    solver = LevelSolver(geometry, scene.boundaries(geometry), remesher_for(cfg, geometry), SCHEMES[cfg.numerics.rk])
     params = make_params(cfg)
     tc = TimeControl(t_end=cfg.time.t_end, dt=cfg.time.dt, cfl=cfg.time.cfl)
     if cfg.refinement is None:

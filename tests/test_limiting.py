@@ -146,10 +146,11 @@ def test_limited_remesh_protects_the_lax_contact():
 
 @pytest.mark.parametrize("base", list(BASES))
 def test_2d_limiter_on_a_flow_along_one_axis_is_the_1d_limiter(base):
-    """Data and displacements varying along x only, on a 2D grid: the limited remesh of every row equals the 1D
-    limited remesh to round-off. The bar states split their convex weight between the axes in proportion to the
-    axes' antidiffusive fluxes, so the axis without flux takes none (with an equal split, U -/+ 4 Phi instead of
-    1D's U -/+ 2 Phi, the 2D limiter cut the same fluxes harder: polar Noh differed from radial by 10 %)."""
+    """Data and displacements varying along x only, on a 2D grid: with `split_by_flux` (polar grids) the limited
+    remesh of every row equals the 1D limited remesh to round-off. The bar states split their convex weight
+    between the axes in proportion to the axes' antidiffusive fluxes, so the axis without flux takes none. The
+    equal split (U -/+ 4 Phi instead of 1D's U -/+ 2 Phi, the Cartesian default) cuts the same fluxes harder:
+    it differs here, and made polar Noh differ from radial by 10 %."""
     rng = np.random.default_rng(5)
     q1 = _strong_jumps((64,), rng)
     lam1 = np.zeros((1, 64))
@@ -167,7 +168,9 @@ def test_2d_limiter_on_a_flow_along_one_axis_is_the_1d_limiter(base):
     rows = lambda a: np.repeat(a[:, :, None], ny, axis=2)  # noqa: E731
     q2 = np.concatenate([rows(q1[:2]), np.zeros((1, 64, ny)), rows(q1[2:])])
     lam2 = np.concatenate([rows(lam1), np.zeros((1, 64, ny))])
-    two = np.asarray(positive_remesh(jnp.asarray(lam2), jnp.asarray(q2), 2, **kw2))
+    two = np.asarray(positive_remesh(jnp.asarray(lam2), jnp.asarray(q2), 2, split_by_flux=True, **kw2))
     inner = slice(1, -1)  # the first and last rows miss the particles beyond the array
     np.testing.assert_allclose(two[[0, 1, 3]][:, :, inner], rows(one)[:, :, inner], rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(two[2], 0.0, atol=1e-15)
+    equal = np.asarray(positive_remesh(jnp.asarray(lam2), jnp.asarray(q2), 2, **kw2))
+    assert np.max(np.abs(equal[0][:, inner] - rows(one)[0][:, inner])) > 1e-3 * np.max(np.abs(one[0]))
