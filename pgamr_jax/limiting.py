@@ -286,6 +286,11 @@ class PositiveRemesher(AbstractRemesher):
     def repair_radius(self) -> int:
         return REPAIR_RADIUS if self.repair_particles else 0
 
+    @property
+    def loop_stages(self) -> bool:
+        """The limiter and the repair compile slowly (polar 200 rings: 7.7 s a step unrolled, 5.8 s looped)."""
+        return True
+
     def repair(self, mass, mom0, ener0, mom, ener):
         if not self.repair_particles:
             return mom, ener

@@ -152,6 +152,12 @@ class AbstractRemesher(eqx.Module):
         """Cells that a repaired particle depends on, before it is remeshed (0: no repair)."""
         return 0
 
+    @property
+    def loop_stages(self) -> bool:
+        """Whether a step runs its Runge-Kutta stages as one loop (compiled once) instead of unrolled: for
+        remeshers whose compile time dominates (see `LevelSolver._stages`)."""
+        return False
+
     @abc.abstractmethod
     def remesh_conserved(
         self, lam: Array, conserved: Array, n_mom: int, extra: Array | None = None, volumes: Array | None = None

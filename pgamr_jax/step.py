@@ -27,7 +27,7 @@ from jaxtyping import Array, Float
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, pressure, sound_speed, viscosity
-from .remesh import AbstractRemesher, interpolate
+from .remesh import AbstractRemesher, interpolate, remesh
 from .rk import ButcherTableau
 from .state import State
 
@@ -107,22 +107,35 @@ class LevelSolver(eqx.Module):
         fields = GridFields(pad(state.rho, g), pad(state.mom, g, 1), pad(state.ener, g), pad(state.rho, g) * 0 + 1)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def remesh_fields(self, params: Params, mass, parts: Particles, t) -> tuple[GridFields, Array]:
-        """Remesh stage particles onto the grid, refill the ghosts at time t; also return lam."""
+    def remesh_particles(self, mass, parts: Particles, with_volume: bool = True) -> tuple[Array, Array | None, Array]:
+        """Remesh particles (m, m u, m E, and V if asked) onto the padded grid: (stacked extensive sums, V, lam)."""
+        g = self.ghost
+        lam = self.geometry.logical_displacement(parts.delta, g)
+        conserved, extra = self.remesher.remesh_conserved(
+            lam,
+            _stack(mass, parts.mom, parts.ener),
+            self.geometry.vector_dim,
+            parts.vol[None] if with_volume else None,
+            volumes=self.geometry.volumes(g),
+        )
+        return conserved, None if extra is None else extra[0], lam
+
+    def stage_fields(self, params: Params, conserved, volume, t) -> GridFields:
+        """Grid fields of remeshed stage particles, the ghosts refilled at time t."""
         g = self.ghost
         vol = self.geometry.volumes(g)
-        lam = self.geometry.logical_displacement(parts.delta, g)
-        d = self.geometry.vector_dim
-        conserved, extra = self.remesher.remesh_conserved(
-            lam, _stack(mass, parts.mom, parts.ener), d, parts.vol[None], volumes=vol
-        )
-        m, mom, ener = _unstack(conserved, 0, d, 0)
-        v = extra[0]
-        fields = GridFields(m / vol, mom / vol, ener / vol, v / vol)
-        return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params), lam
+        m, mom, ener = _unstack(conserved, 0, self.geometry.vector_dim, 0)
+        fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
+        return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles) -> Particles:
-        """Time derivatives of the particle quantities, evaluated through the grid fields."""
+    def remesh_fields(self, params: Params, mass, parts: Particles, t) -> tuple[GridFields, Array]:
+        """Remesh stage particles onto the grid, refill the ghosts at time t; also return lam."""
+        conserved, volume, lam = self.remesh_particles(mass, parts)
+        return self.stage_fields(params, conserved, volume, t), lam
+
+    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None) -> Particles:
+        """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
+        particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes)."""
         geo = self.geometry
         u = fields.mom / fields.rho
         p = pressure(params, fields.rho, fields.mom, fields.ener)
@@ -137,7 +150,11 @@ class LevelSolver(eqx.Module):
         s_mom, scalars = geo.filter_sources(s_mom, jnp.stack([s_ener, divu]), self.ghost)
         s_mom, s_ener, s_vol = self._image_sources(s_mom, scalars[0], scalars[1])
         if lam is not None:
-            stacked = interpolate(self.kernel, lam, _stack(s_mom, s_ener, s_vol))
+            stacked = _stack(s_mom, s_ener, s_vol)
+            if moved is None:
+                stacked = interpolate(self.kernel, lam, stacked)
+            else:
+                stacked = jax.lax.cond(moved, lambda f: interpolate(self.kernel, lam, f), lambda f: f, stacked)
             s_mom, s_ener, s_vol = _unstack(stacked, self.geometry.vector_dim, 0, 0)
         return Particles(parts.mom / mass, parts.vol * s_mom, parts.vol * s_ener, parts.vol * s_vol)
 
@@ -161,43 +178,112 @@ class LevelSolver(eqx.Module):
         c = sound_speed(params, state.rho, state.pressure(params))
         return self.geometry.stable_dt(state.velocity(), c, mask)
 
-    def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
-        """The particles at the end of the step from t, before their remesh: (mass, particles, lam, info), on the
-        padded grid (lam: logical displacements in cells). `step` remeshes them; the tests read the exchange
-        with the boundaries from them."""
-        g = self.ghost
-        vol = self.geometry.volumes(g)
+    def _start(self, params: Params, state: State, t):
+        """The particles on the nodes at t (mass, y0) and the grid fields they are."""
+        vol = self.geometry.volumes(self.ghost)
         fields0 = self.padded_fields(params, state, t)
         mass = fields0.rho * vol
         y0 = Particles(jnp.zeros_like(fields0.mom), fields0.mom * vol, fields0.ener * vol, vol)
+        return mass, y0, fields0
+
+    def _stages(self, params: Params, mass, y0: Particles, fields0: GridFields, t, dt, last: int):
+        """Stages 0 .. `last`: stage 0 takes the rates of the particles on the nodes (no remesh, no
+        interpolation); stage s > 0 combines the rates so far with row s of the tableau (row `stages` is b),
+        repairs and remeshes, and below the scheme's last stage evaluates its rates. Returns the rates, the
+        remeshed state of stage `last` and the displacement diagnostics.
+
+        Unrolled, or, where the remesher asks (`loop_stages`), as one `lax.scan` over the stages, so that the
+        update, repair, remesh and rates are compiled once: the paper's two-level program compiled in 22 s
+        unrolled and in 14.5 s looped (2 CPU cores), at the same run time; the plain M'4 step ran 25-35 % slower
+        looped at 512^2, so it stays unrolled. Zero tableau entries add exact zeros: both give the same results.
+        """
+        if not self.remesher.loop_stages:
+            return self._unrolled_stages(params, mass, y0, fields0, t, dt, last)
         scheme = self.scheme
+        n = scheme.stages
+        dtype = y0.ener.dtype
+        coef = jnp.asarray(_tableau_rows(scheme), dtype=dtype)
+        nodes = jnp.asarray(list(scheme.c) + [1.0], dtype=dtype)
+        ks = jax.tree.map(lambda a: jnp.zeros((n,) + a.shape, a.dtype), y0)
+        vol = self.geometry.volumes(self.ghost)
+        lam0 = self.geometry.logical_displacement(y0.delta, self.ghost) * 0.0
+        blank = jnp.zeros((self.geometry.vector_dim + 2,) + mass.shape, dtype)
+
+        def stage(carry, s):
+            ks, max_lam, min_jac, _ = carry
+
+            def moved(ks):
+                y = self._repaired(mass, y0, _combine_stacked(y0, dt, coef[s], ks))
+                conserved, _, lam = self.remesh_particles(mass, y, with_volume=False)
+                return y, conserved, lam
+
+            y, conserved, lam = jax.lax.cond(s > 0, moved, lambda ks: (y0, blank, lam0), ks)
+            tracked = self._track(max_lam, min_jac, lam, y, vol)
+            max_lam, min_jac = jax.tree.map(lambda a, b: jnp.where(s > 0, a, b), tracked, (max_lam, min_jac))
+
+            def with_rates(ks):
+                def remeshed(_):
+                    volume = remesh(self.kernel, lam, y.vol[None])[0]
+                    return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
+
+                fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
+                k = self.rates(params, fields, lam, mass, y, moved=s > 0)
+                return jax.tree.map(lambda a, b: a.at[s].set(b), ks, k)
+
+            ks = jax.lax.cond(s < n, with_rates, lambda ks: ks, ks)
+            return (ks, max_lam, min_jac, conserved), None
+
+        zero = jnp.zeros((), dtype)
+        (ks, max_lam, min_jac, conserved), _ = jax.lax.scan(stage, (ks, zero, zero + 1.0, blank), jnp.arange(last + 1))
+        return ks, conserved, max_lam, min_jac
+
+    def _unrolled_stages(self, params: Params, mass, y0: Particles, fields0: GridFields, t, dt, last: int):
+        """`_stages` with the stages unrolled (rates kept as a list)."""
+        scheme = self.scheme
+        rows = _tableau_rows(scheme)
+        vol = self.geometry.volumes(self.ghost)
+        max_lam = jnp.zeros((), dtype=y0.ener.dtype)
+        min_jac = jnp.ones((), dtype=y0.ener.dtype)
         ks: list[Particles] = []
-        max_lam = jnp.zeros((), dtype=state.rho.dtype)
-        min_jac = jnp.ones((), dtype=state.rho.dtype)
-        for i in range(scheme.stages):
-            if i == 0:
-                yi, fields, lam = y0, fields0, None
+        conserved = None
+        for s in range(last + 1):
+            if s == 0:
+                y, fields, lam = y0, fields0, None
             else:
-                yi = self._repaired(mass, y0, _combine(y0, dt, scheme.a[i], ks))
-                fields, lam = self.remesh_fields(params, mass, yi, t + scheme.c[i] * dt)
-                max_lam, min_jac = self._track(max_lam, min_jac, lam, yi, vol)
-            ks.append(self.rates(params, fields, lam, mass, yi))
-        y1 = self._repaired(mass, y0, _combine(y0, dt, scheme.b, ks))
-        lam = self.geometry.logical_displacement(y1.delta, g)
-        max_lam, min_jac = self._track(max_lam, min_jac, lam, y1, vol)
+                y = self._repaired(mass, y0, _combine(y0, dt, rows[s], ks))
+                conserved, volume, lam = self.remesh_particles(mass, y, with_volume=s < scheme.stages)
+                max_lam, min_jac = self._track(max_lam, min_jac, lam, y, vol)
+            if s < scheme.stages:
+                if s > 0:
+                    fields = self.stage_fields(params, conserved, volume, t + scheme.c[s] * dt)
+                ks.append(self.rates(params, fields, lam, mass, y))
+        return ks, conserved, max_lam, min_jac
+
+    def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
+        """The particles at the end of the step from t, before their remesh: (mass, particles, lam, info), on the
+        padded grid (lam: logical displacements in cells). The tests read the exchange with the boundaries from
+        them; `step` remeshes them as its last stage."""
+        mass, y0, fields0 = self._start(params, state, t)
+        n = self.scheme.stages
+        ks, _, max_lam, min_jac = self._stages(params, mass, y0, fields0, t, dt, n - 1)
+        if isinstance(ks, list):
+            y1 = _combine(y0, dt, self.scheme.b, ks)
+        else:
+            y1 = _combine_stacked(y0, dt, jnp.asarray(self.scheme.b, dtype=y0.ener.dtype), ks)
+        y1 = self._repaired(mass, y0, y1)
+        lam = self.geometry.logical_displacement(y1.delta, self.ghost)
+        max_lam, min_jac = self._track(max_lam, min_jac, lam, y1, self.geometry.volumes(self.ghost))
         return mass, y1, lam, StepInfo(max_lam, min_jac)
 
     def step(self, params: Params, state: State, t, dt) -> tuple[State, StepInfo]:
         """Advance the level by dt from time t."""
         g = self.ghost
-        vol = self.geometry.volumes(g)
-        mass, y1, lam, info = self.final_particles(params, state, t, dt)
-        d = self.geometry.vector_dim
-        conserved, _ = self.remesher.remesh_conserved(lam, _stack(mass, y1.mom, y1.ener), d, volumes=vol)
-        m, mom, ener = _unstack(conserved, 0, d, 0)
-        v = interior(vol, g)
+        mass, y0, fields0 = self._start(params, state, t)
+        _, conserved, max_lam, min_jac = self._stages(params, mass, y0, fields0, t, dt, self.scheme.stages)
+        m, mom, ener = _unstack(conserved, 0, self.geometry.vector_dim, 0)
+        v = interior(self.geometry.volumes(g), g)
         new = State(*self.geometry.filter_state(interior(m, g) / v, interior(mom, g, 1) / v, interior(ener, g) / v))
-        return new, info
+        return new, StepInfo(max_lam, min_jac)
 
     def _repaired(self, mass, y0: Particles, y: Particles) -> Particles:
         """Particles after an update, with the states that lost positivity repaired as the remesher needs."""
@@ -208,6 +294,12 @@ class LevelSolver(eqx.Module):
         max_lam = jnp.maximum(max_lam, jnp.max(jnp.abs(self._reaching(lam, 1))))
         min_jac = jnp.minimum(min_jac, jnp.min(self._reaching(parts.vol / vol)))
         return max_lam, min_jac
+
+
+def _tableau_rows(scheme: ButcherTableau) -> list[tuple[float, ...]]:
+    """Rows 0 .. stages of the stage combinations: a's rows padded with zeros, then b."""
+    n = scheme.stages
+    return [tuple(scheme.a[i]) + (0.0,) * (n - len(scheme.a[i])) for i in range(n)] + [tuple(scheme.b)]
 
 
 def _combine(y0: Particles, dt, coeffs: tuple[float, ...], ks: list[Particles]) -> Particles:
@@ -223,6 +315,19 @@ def _combine(y0: Particles, dt, coeffs: tuple[float, ...], ks: list[Particles]) 
         return base + dt * acc
 
     return jax.tree.map(comb, y0, *[k for _, k in terms])
+
+
+def _combine_stacked(y0: Particles, dt, coeffs: Array, ks: Particles) -> Particles:
+    """y0 + dt * sum_j coeffs[j] k_j with a traced row of coefficients and the rates stacked along axis 0; the
+    zero coefficients add exact zeros, so the result equals the sum over the nonzero ones."""
+
+    def comb(base, stacked):
+        acc = coeffs[0] * stacked[0]
+        for j in range(1, stacked.shape[0]):
+            acc = acc + coeffs[j] * stacked[j]
+        return base + dt * acc
+
+    return jax.tree.map(comb, y0, ks)
 
 
 def _stack(*arrays: Array) -> Array:
