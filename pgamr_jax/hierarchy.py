@@ -22,6 +22,7 @@ The coupling is not conservative (each level counts the interface flux itself): 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -158,11 +159,13 @@ class TwoLevel(eqx.Module):
         """Derive the fine level, zone widths, transfer matrices and masks. `zone2_width` (fine cells) overrides
         the derived width: only for showing that the derived one is needed."""
         fine_geo = refine_geometry(coarse.geometry, axes)
+        # Two level steps in one program: their stages as loops compile once each (see `LevelSolver._stages`)
+        coarse = dataclasses.replace(coarse, loop_stages=coarse.remesher.compiles_slowly)
         bounds = tuple(
             (_placeholder() if ax.lo_open else lo, _placeholder() if ax.hi_open else hi)
             for ax, (lo, hi) in zip(axes, coarse.boundaries, strict=True)
         )
-        fine = LevelSolver(fine_geo, bounds, coarse.remesher, coarse.scheme)
+        fine = LevelSolver(fine_geo, bounds, coarse.remesher, coarse.scheme, coarse.loop_stages)
         w2 = fine.step_radius if zone2_width is None else zone2_width
         ratio_t = max(ax.ratio for ax in axes) if time_ratio is None else time_ratio
         gf, gc, gr = fine.ghost, coarse.ghost, restriction_ghost(axes)

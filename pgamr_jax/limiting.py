@@ -287,8 +287,8 @@ class PositiveRemesher(AbstractRemesher):
         return REPAIR_RADIUS if self.repair_particles else 0
 
     @property
-    def loop_stages(self) -> bool:
-        """The limiter and the repair compile slowly (polar 200 rings: 7.7 s a step unrolled, 5.8 s looped)."""
+    def compiles_slowly(self) -> bool:
+        """The limiter and the repair compile slowly (a polar level of 200 rings: 7.7 s a step unrolled)."""
         return True
 
     def repair(self, mass, mom0, ener0, mom, ener):

@@ -153,9 +153,8 @@ class AbstractRemesher(eqx.Module):
         return 0
 
     @property
-    def loop_stages(self) -> bool:
-        """Whether a step runs its Runge-Kutta stages as one loop (compiled once) instead of unrolled: for
-        remeshers whose compile time dominates (see `LevelSolver._stages`)."""
+    def compiles_slowly(self) -> bool:
+        """Whether the level steps of a two-level program run their stages as loops (`LevelSolver.loop_stages`)."""
         return False
 
     @abc.abstractmethod

@@ -58,6 +58,9 @@ class LevelSolver(eqx.Module):
     boundaries: tuple[tuple[AbstractBoundary, AbstractBoundary], ...]
     remesher: AbstractRemesher
     scheme: ButcherTableau
+    loop_stages: bool = eqx.field(static=True, default=False)
+    """Run the Runge-Kutta stages as one loop, compiled once (`_stages`): set for the levels of a two-level run
+    with a positive remesher, where compile time dominates."""
 
     @property
     def kernel(self):
@@ -192,12 +195,14 @@ class LevelSolver(eqx.Module):
         repairs and remeshes, and below the scheme's last stage evaluates its rates. Returns the rates, the
         remeshed state of stage `last` and the displacement diagnostics.
 
-        Unrolled, or, where the remesher asks (`loop_stages`), as one `lax.scan` over the stages, so that the
-        update, repair, remesh and rates are compiled once: the paper's two-level program compiled in 22 s
-        unrolled and in 14.5 s looped (2 CPU cores), at the same run time; the plain M'4 step ran 25-35 % slower
-        looped at 512^2, so it stays unrolled. Zero tableau entries add exact zeros: both give the same results.
+        Unrolled, or with `loop_stages` as one `lax.scan` over the stages, so that the update, repair, remesh and
+        rates are compiled once: the paper's two-level step compiled in 18.5 s unrolled and 12.7-14.5 s looped (2
+        CPU cores) at the same step time (121 against 122 ms). On one polar level (200 rings, `mp4_positive_polar`)
+        the loop ran 17-35 % slower (the carried stage rates and the `cond`s cut fusions) for 2 s less compile,
+        and plain M'4 at 512^2 25-35 % slower: one-level runs stay unrolled. Zero tableau entries add exact
+        zeros: both give the same results.
         """
-        if not self.remesher.loop_stages:
+        if not self.loop_stages:
             return self._unrolled_stages(params, mass, y0, fields0, t, dt, last)
         scheme = self.scheme
         n = scheme.stages
