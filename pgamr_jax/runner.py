@@ -97,10 +97,10 @@ first repairs the particles that the update left below the internal-energy floor
 
 
 def remesher_for(cfg: Config, geometry: AbstractGeometry) -> AbstractRemesher:
-    """`numerics.kernel`'s remesher; on polar grids a positive one splits its limiter between the axes by their
-    fluxes, so that a symmetric run is its radial1d model (docs/design-decisions.md)."""
+    """`numerics.kernel`'s remesher; a positive one splits its limiter between the axes by their fluxes where the
+    geometry asks (polar grids: a symmetric run is then its radial1d model, docs/design-decisions.md)."""
     remesher = REMESHERS[cfg.numerics.kernel]
-    if isinstance(remesher, PositiveRemesher) and isinstance(geometry, Polar):
+    if isinstance(remesher, PositiveRemesher) and geometry.limiter_splits_by_flux:
         remesher = dataclasses.replace(remesher, split_by_flux=True)
     return remesher
 

@@ -131,11 +131,6 @@ class LevelSolver(eqx.Module):
         fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def remesh_fields(self, params: Params, mass, parts: Particles, t) -> tuple[GridFields, Array]:
-        """Remesh stage particles onto the grid, refill the ghosts at time t; also return lam."""
-        conserved, volume, lam = self.remesh_particles(mass, parts)
-        return self.stage_fields(params, conserved, volume, t), lam
-
     def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None) -> Particles:
         """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
         particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes)."""
@@ -211,7 +206,7 @@ class LevelSolver(eqx.Module):
         nodes = jnp.asarray(list(scheme.c) + [1.0], dtype=dtype)
         ks = jax.tree.map(lambda a: jnp.zeros((n,) + a.shape, a.dtype), y0)
         vol = self.geometry.volumes(self.ghost)
-        lam0 = self.geometry.logical_displacement(y0.delta, self.ghost) * 0.0
+        lam0 = jnp.zeros((self.geometry.ndim,) + mass.shape, dtype)  # the particles on the nodes
         blank = jnp.zeros((self.geometry.vector_dim + 2,) + mass.shape, dtype)
 
         def stage(carry, s):

@@ -41,9 +41,11 @@ SUBSTEPS: dict[str, str] = {
     "sound_speed": "EOS and viscosity",
     "logical_displacement": "push and stage sums",
     "_combine": "push and stage sums",
+    "_combine_stacked": "push and stage sums",
     "_track": "diagnostics",
     "padded_fields": "ghost fill",
-    "remesh_fields": "remesh",
+    "remesh_particles": "remesh",
+    "stage_fields": "ghost fill",
     "rates": "rates (other)",
     "step": "step (other)",
 }

@@ -7,6 +7,7 @@ shapes and spacings are Python numbers, fixed at compile time.
 """
 
 import abc
+from typing import ClassVar
 
 import equinox as eqx
 import jax
@@ -80,6 +81,10 @@ class AbstractGeometry(eqx.Module):
 
     operator_radius: eqx.AbstractClassVar[int]
     """Radius of `gradient` / `divergence` / `diffusion` (cells)."""
+
+    limiter_splits_by_flux: ClassVar[bool] = False
+    """Whether a positive remesh on this grid splits its limiter between the axes by their fluxes
+    (`runner.remesher_for`); the equal split measured better on Cartesian Noh."""
 
 
 def _masked(rate: Array, mask) -> Array:

@@ -16,6 +16,7 @@ Operators are exact on the physical rows; ghost-row values are replaced by their
 """
 
 import math
+from typing import ClassVar
 
 import jax.numpy as jnp
 import numpy as np
@@ -35,6 +36,9 @@ class Polar(AbstractGeometry):
     window: RowWindow | None = None
 
     operator_radius = operators.CENTRAL_RADIUS
+    limiter_splits_by_flux: ClassVar[bool] = True
+    """A symmetric flow moves along r only, so the positive remesh splits its limiter by the axes' fluxes: the
+    run is then its radial1d model (`limiting.axis_shares`)."""
 
     def __check_init__(self):
         if self.n_theta % 2:
@@ -91,9 +95,7 @@ class Polar(AbstractGeometry):
         sin(dtheta / 2) / (dtheta / 2), consistent with the chord faces (the divergence of u = x is then exactly
         2, as on radial1d; with the sector area it is 0.05 % short at dtheta = 6 degrees). Masses use the sector
         area (`volumes`), which tiles the disc exactly."""
-        r = np.abs(self._r(ghost))[:, None]
-        vol = 2.0 * r * self.dr * math.sin(0.5 * self.dtheta) * np.ones((1, self.n_theta + 2 * ghost))
-        return jnp.asarray(rows(self.window, vol, ghost))
+        return self.volumes(ghost) * (2.0 * math.sin(0.5 * self.dtheta) / self.dtheta)
 
     def _chord(self, ghost: int):
         """Length of the radial face i + 1/2 (a chord), shape (n_r_padded, 1)."""
