@@ -558,8 +558,13 @@ def figures(result: Result) -> dict[str, Figure]:
         fields["u"] = composite(lambda k, d: d.u[..., 0])
         return {
             "profiles.png": plots.profiles_figure(
-                xs, fields, exact=exact_fields(lambda d, u: u[0]), title=title, xlabel=key,
-                markers_by_level=masks, interfaces=_interfaces(xs, masks),
+                xs,
+                fields,
+                exact=exact_fields(lambda d, u: u[0]),
+                title=title,
+                xlabel=key,
+                markers_by_level=masks,
+                interfaces=_interfaces(xs, masks),
             )
         }
     if isinstance(p.scene, Noh | Sedov):  # radially symmetric scenes: every cell against r
@@ -574,8 +579,12 @@ def figures(result: Result) -> dict[str, Figure]:
         fields["e"] = composite(lambda k, d: d.e)
         edges = _interfaces(r, masks) if isinstance(geo, Polar) else []  # a disc block: one interface radius
         written["profiles.png"] = plots.scatter_radial_figure(
-            r, fields, exact=exact_fields(lambda d, u: radial(d, np.moveaxis(u, 0, -1))), title=title,
-            level_masks=masks, interface_r=edges[0] if edges else None,
+            r,
+            fields,
+            exact=exact_fields(lambda d, u: radial(d, np.moveaxis(u, 0, -1))),
+            title=title,
+            level_masks=masks,
+            interface_r=edges[0] if edges else None,
         )
     for k, d in enumerate(data):
         lv_geo = p.levels[k].geometry

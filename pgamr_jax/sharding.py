@@ -92,8 +92,9 @@ class Halo(AbstractBoundary):
             dest = slice(n + g, n + 2 * g)
         got = jax.lax.ppermute(send, AXIS, perm)
         if not self.periodic:
-            physical = _slab(_fields_stack(self.edge.fill(fields, axis, side, g, t, centres, params)), dest.start,
-                             dest.stop, 1)
+            physical = _slab(
+                _fields_stack(self.edge.fill(fields, axis, side, g, t, centres, params)), dest.start, dest.stop, 1
+            )
             got = jnp.where(self._at_edge(side), physical, got)
         d = fields.mom.shape[0]
         new = stack.at[:, dest].set(got)
