@@ -75,6 +75,36 @@ def test_state_at_rest_stays_at_rest(geo, bcs, remesher):
     assert np.max(np.abs(np.asarray(carry.state.velocity()))) < 1e-12
 
 
+def test_polar_translation_error_away_from_the_origin_is_the_remesh_truncation_error():
+    """A uniform state translating at U across a polar grid is not kept to round-off by mass-conservative M'4
+    remeshing, and this says why, away from the origin (rings n/4 .. 3n/4). To first order in the displacement
+    the remesh of the particle masses rho r is minus the centred logical differences of rho r lambda (M'4 is 1 at
+    0 and has slope -/+ 1/2 at -/+ 1). For x += U dt, lambda_xi = U dt cos(theta) / dr is independent of r, so
+    the r-difference is U dt cos(theta) exactly, while the theta-difference of r lambda_eta = -U dt
+    sin(theta) / dtheta is -U dt cos(theta) sin(dtheta) / dtheta. One step thus changes the density by
+    -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r, a second-order truncation error (dtheta^2 / 6), not round-off.
+    Measured at 40 x 16, U dt = dr / 80: within 3.8 % of that (the second-order-in-displacement terms: 15 % at
+    four times the displacement, linear in it); the bound is 10 %."""
+    n, n_theta, lam = 40, 16, 0.0125
+    geo = Polar(n, n_theta, 1.0)
+    bcs = ((AxisFold(), Outflow()), (Periodic(), Periodic()))
+    params = Params.make(1.4, 1.0, 0.5, 0.5, 2.0)
+    speed = 0.1
+    dt = lam * geo.dr / speed
+    u = jnp.stack([jnp.full(geo.shape, speed), jnp.zeros(geo.shape)])
+    state = State.from_primitives(params, jnp.ones(geo.shape), u, jnp.ones(geo.shape))
+    solver = LevelSolver(geo, bcs, KernelRemesher(MPrime4()), MIDPOINT)
+    carry, _ = simulate(solver, params, state, TimeControl(t_end=dt, dt=dt))
+    assert int(carry.step) == 1
+    dtheta = 2 * np.pi / n_theta
+    r = (np.arange(n) + 0.5) * geo.dr
+    theta = (np.arange(n_theta) + 0.5) * dtheta
+    predicted = -speed * dt * np.cos(theta)[None, :] * (1 - np.sin(dtheta) / dtheta) / r[:, None]
+    bulk = slice(n // 4, 3 * n // 4)
+    error = np.asarray(carry.state.rho)[bulk] - 1.0
+    assert np.max(np.abs(error - predicted[bulk])) <= 0.1 * np.max(np.abs(predicted[bulk]))
+
+
 def test_noh_radial_preset():
     """noh_radial (k = 2, dr = 1/400, dt = 5e-4, t = 0.6): relative L1 over r < 0.8 <= 0.02, plateau within 2 % of
     16, shock radius within 0.005 of 0.2 (measured 0.0037, 15.84, 0.2008; coefficients from a 72-point scan)."""
