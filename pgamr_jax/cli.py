@@ -2,6 +2,9 @@
 `pgamr calibrate CONFIG [--out DIR] [--set KEY=VALUE ...]`, `pgamr scenes`,
 `pgamr bench [--quick] [--out DIR] [--only PROBLEM ...] [--no-peers]`.
 
+Compiled programs are kept in a persistent cache ($PGAMR_COMPILE_CACHE, default ~/.cache/pgamr-jax/xla; "off"
+disables it; see `compile_cache`), so a repeated run of the same set-up loads its program instead of compiling.
+
 Exit codes: 0 success; 2 bad input (one line naming the key or value, no traceback); 3 the run went unphysical
 (message with step, time, cell and quantity; the last good state is written as last_good.h5).
 """
@@ -120,8 +123,10 @@ def _cmd_run(args) -> int:
     except (ConfigError, io.SnapshotError) as err:
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    from . import compile_cache
     from . import runner as runmod
 
+    compile_cache.enable()
     runmod.set_precision(cfg)
     out = Path(args.out or cfg.output.dir or Path("runs") / Path(cfg.source).stem)
     if out.exists() and not out.is_dir():
@@ -154,8 +159,10 @@ def _cmd_calibrate(args) -> int:
 
     try:
         cfg = load_config(args.config, args.overrides)
+        from . import compile_cache
         from . import runner as runmod
 
+        compile_cache.enable()
         runmod.set_precision(cfg)
         from .calibrate import run_calibration
 

@@ -1,7 +1,15 @@
-"""Strict test settings: float64 on, strict dtype promotion (no silent upcasts), warnings are errors."""
+"""Strict test settings: float64 on, strict dtype promotion (no silent upcasts), warnings are errors; no
+persistent compile cache."""
+
+import os
 
 import jax
 import pytest
+
+# The command line keeps compiled programs on disk (`pgamr_jax.compile_cache`); tests run it in-process and by
+# subprocess, and must neither write the user's cache nor load from it (test_compile_cache.py turns it on).
+os.environ["PGAMR_COMPILE_CACHE"] = "off"
+os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")

@@ -46,6 +46,7 @@ def run_one(case: Case) -> dict:
     """Run a case in a fresh process; a failure becomes a record with status "error" and the stderr tail."""
     env = dict(os.environ)
     env["PYTHONPATH"] = _package_root() + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # compile times are of cold compiles
     cmd = [sys.executable, "-m", "pgamr_jax.bench.worker", json.dumps(case.to_dict())]
     tic = time.perf_counter()
     try:
