@@ -41,6 +41,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .operators import component_sum
 from .remesh import shift
 
 FLOOR = 0.01
@@ -60,9 +61,15 @@ REPAIR_RADIUS = COLLISION_RADIUS + 3 * DONOR_RADIUS
 energy offered to a particle, the share each donor is asked for, and the scaled spares it receives."""
 
 
-def internal_energy(mass: Array, mom: Array, ener: Array) -> Array:
-    """m e = m E - |m u|^2 / (2 m) per particle (vector components first in mom)."""
-    return ener - 0.5 * jnp.sum(mom**2, axis=0) / mass
+def internal_energy(mass: Array, mom: Array, ener: Array, unrolled: bool = False) -> Array:
+    """m e = m E - |m u|^2 / (2 m) per particle (vector components first in mom).
+
+    `unrolled` sums the components as v[0] + v[1] (`operators.component_sum`) instead of a reduce, which XLA on
+    CPU runs as a slow library fusion: the test that runs at every stage uses it (noh_polar: 12-20 % faster
+    steps). Inside the repair the reduce stays: there it bounds XLA's fusion of the collision passes into each
+    other, and unrolled, the repair made a polar level compile in 10-11 s instead of 7-8 s (measured)."""
+    squares = component_sum(mom**2) if unrolled else jnp.sum(mom**2, axis=0)
+    return ener - 0.5 * squares / mass
 
 
 def _offset(axis: int, ndim: int, k: int) -> tuple[int, ...]:
@@ -132,8 +139,8 @@ def repair_particles(
 ) -> tuple[Array, Array]:
     """(m u, m E) of particles with mass m after an update from (mom0, ener0), repaired so that each keeps at
     least FLOOR of its initial internal energy where collisions and donation can provide it; conservative."""
-    floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0), 0.0)
-    needed = jnp.any(internal_energy(mass, mom, ener) < floor)
+    floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0, unrolled=True), 0.0)
+    needed = jnp.any(internal_energy(mass, mom, ener, unrolled=True) < floor)
     return jax.lax.cond(needed, _repair, lambda mass, floor, mom, ener: (mom, ener), mass, floor, mom, ener)
 
 

@@ -47,6 +47,8 @@ SUBSTEPS: dict[str, str] = {
     "remesh_particles": "remesh",
     "stage_fields": "ghost fill",
     "rates": "rates (other)",
+    "repair_particles": "particle repair",
+    "_repair": "particle repair",
     "step": "step (other)",
 }
 """Innermost function name -> sub-step (first match walking out from the op's own frame)."""
