@@ -7,7 +7,8 @@ of each of the first rings after one step. Writes benchmarks/results/polar_trans
 
 Expected from the method (METHOD-NOTES 3.4): the remeshed mass per logical cell, rho |r|, has a kink at r = 0 in
 the folded representation, so the first rings take an error first order in the displacement; a state at rest is
-exact (tested).
+exact (tested). Away from the origin one step changes the density by the remesh's truncation error
+-U dt cos(theta) (1 - sin(dtheta) / dtheta) / r (tested in tests/test_noh_geometry.py).
 """
 
 import datetime
