@@ -6,7 +6,8 @@ Compiling a run costs more than many runs take (the paper's two-level Noh step: 
 from disk: measured 13.8 s -> 2.1 s for `noh_paper_cold` (tracing and lowering remain). The cache is JAX's own
 (keyed by the program, the jax version and the device), so a changed program never loads a stale one.
 
-Only the command line turns it on; the library, the tests and the benchmarks (which time cold compiles) do not.
+A directory that cannot be written or read only makes JAX warn; the run compiles as without the cache. Only
+the command line turns it on; the library, the tests and the benchmarks (which time cold compiles) do not.
 """
 
 from __future__ import annotations

@@ -223,6 +223,8 @@ class LevelSolver(eqx.Module):
 
             def with_rates(ks):
                 def remeshed(_):
+                    # the volume as `remesh_conserved` remeshes its `extra` fields (plain kernel); apart here, as the
+                    # last stage (traced s) needs none
                     volume = remesh(self.kernel, lam, y.vol[None])[0]
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
