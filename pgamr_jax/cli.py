@@ -13,9 +13,19 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPHYSICAL = 0, 2, 3
+
+
+def _format_warning(message, category, filename, lineno, line=None, _default=warnings.formatwarning) -> str:
+    """Our own warnings (precision) as one line like the errors; others as Python shows them."""
+    from .precision_check import PrecisionWarning
+
+    if issubclass(category, PrecisionWarning):
+        return f"pgamr: warning: {message}\n"
+    return _default(message, category, filename, lineno, line)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -193,6 +203,7 @@ def _cmd_bench(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    warnings.formatwarning = _format_warning
     if args.command == "scenes":
         return _cmd_scenes()
     if args.command == "calibrate":

@@ -26,6 +26,7 @@ from .hierarchy import Levels, TwoLevel, block_axes
 from .kernels import CubicBSpline, MPrime4
 from .limiting import EXCHANGE, PositiveRemesher
 from .physics import Params
+from .precision_check import warn_if_unresolved
 from .remesh import AbstractRemesher, KernelRemesher
 from .rk import SCHEMES
 from .scenes import EntropyWave, IsentropicVortex, Noh, Riemann, Riemann2D, Sedov, ShuOsher
@@ -398,7 +399,9 @@ def run(
     snapshot_dir: str | os.PathLike | None = None,
 ) -> Result:
     """Build and run a config (optionally from a restart snapshot); never raises on an unphysical state
-    (see Result.failure). With output.every and a snapshot_dir, writes snap_<step>.h5 every `every`."""
+    (see Result.failure). With output.every and a snapshot_dir, writes snap_<step>.h5 every `every`. Warns
+    (`precision_check.PrecisionWarning`) when the precision cannot resolve the starting state's internal energy,
+    and then says so in a failure message too."""
     problem = build(cfg)
     state, t0, step0 = problem.initial, 0.0, 0
     if restart is not None:
@@ -406,6 +409,7 @@ def run(
         if isinstance(problem.solver, ShardedLevel | ShardedTwoLevel):
             state = problem.solver.place(state)
     check_fixed_dt(problem, state)
+    unresolved = warn_if_unresolved(levels_of(state)) if jax.process_count() == 1 else None
     n_seg = segments if segments is not None else (20 if progress else 1)
     bar = None
     if progress:
@@ -443,6 +447,8 @@ def run(
     if bar is not None:
         bar.close()
     failure = failure_message(carry.status, tuple(lv.geometry.shape for lv in problem.levels))
+    if failure is not None and unresolved is not None:
+        failure = f"{failure}; {unresolved}: use precision.x64 = true"
     return Result(problem, gathered(carry), timings, failure, step0)
 
 

@@ -13,6 +13,7 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 
 try:
     import tomllib
@@ -409,6 +410,26 @@ def test_float32_run(sod_run, tmp_path, x64):
     l1_64 = read_summary(sod_run["out"])["errors"]["l1_rho"]
     assert abs(l1_32 - l1_64) <= 0.1 * l1_64, (l1_32, l1_64)
     assert jax.config.jax_enable_x64
+
+
+def test_float32_cold_gas_is_warned_about_in_one_line_and_the_stop_says_why(tmp_path, x64, monkeypatch):
+    from pgamr_jax.precision_check import PrecisionWarning
+
+    monkeypatch.setattr(warnings, "formatwarning", warnings.formatwarning)  # main sets its own: restore it after
+    out = tmp_path / "cold32"
+    try:
+        with pytest.warns(PrecisionWarning) as caught:  # pytest records warnings instead of printing them
+            argv = ["run", "noh_radial", "--out", str(out), "--set", "precision.x64=false", "--quiet"]
+            rc, _, stderr = run_main(argv)
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    assert rc == cli.EXIT_UNPHYSICAL, stderr
+    w = caught[0]
+    shown = warnings.formatwarning(w.message, w.category, w.filename, w.lineno)  # as main formats it
+    assert shown.startswith("pgamr: warning: float32 does not resolve the internal energy") and shown.count("\n") == 1
+    line = one_line(stderr)
+    assert line.startswith("pgamr: unphysical state at step") and "use precision.x64 = true" in line, line
+    assert (out / "last_good.h5").exists()
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,0 +1,65 @@
+"""Whether a run's precision resolves its internal energy: float32 does not for cold, fast gas (Noh, p0 = 1e-6).
+
+The particles carry the total energy E, and the internal energy is E minus the kinetic energy, so every rounding
+of E moves rho e by eps E / (rho e) relative. With rho e / E = 3e-6 (cold Noh's inflow) that is 4 % per rounding
+in float32 (eps = 1.2e-7). Measured in float32: after 15 steps of `noh_polar` rho e varied by 20-40 % around
+each ring of the inflow (warm Noh, p0 = 1e-3: 1 %), and the run stopped at step 16 with p < 0; `noh_radial`
+stopped at step 582; the Cartesian quarter domain happened to finish (relative L1 0.0092 against 0.0086 in
+float64). Warm Noh (`noh_paper`, rho e / E = 3e-3) runs in float32 to relative L1 0.0041.
+
+A run whose initial state is that unresolved is warned about before it starts, and if it goes unphysical its
+failure message says so: the cure is float64, not a smaller step.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .state import State
+
+RESOLUTION_LIMIT = 1e-3
+"""Warn where one rounding of E moves rho e by more than this fraction (eps E / (rho e))."""
+
+
+class PrecisionWarning(UserWarning):
+    """The working precision cannot resolve the internal energy of the state."""
+
+
+def rounding_of_internal_energy(states: tuple[State, ...]) -> float:
+    """max over cells of eps E / (rho e): the relative change of rho e that one rounding of E makes (inf where
+    rho e rounds to zero or below)."""
+    worst = 0.0
+    for s in states:
+        rho, mom, ener = (np.asarray(a, np.float64) for a in (s.rho, s.mom, s.ener))
+        internal = ener - 0.5 * np.sum(mom**2, axis=0) / rho
+        eps = np.finfo(np.asarray(s.ener).dtype).eps
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(internal > 0.0, eps * np.abs(ener) / internal, np.inf)
+        worst = max(worst, float(np.max(ratio)))
+    return worst
+
+
+def unresolved_message(states: tuple[State, ...]) -> str | None:
+    """What the states' precision does to their internal energy, if it cannot resolve it, else None."""
+    rounding = rounding_of_internal_energy(states)
+    if rounding <= RESOLUTION_LIMIT:
+        return None
+    size = "all of it" if not np.isfinite(rounding) else f"{rounding:.1%}"
+    return (
+        f"{np.asarray(states[0].ener).dtype} does not resolve the internal energy of this cold, fast gas (one "
+        f"rounding of the total energy moves rho e by {size})"
+    )
+
+
+def warn_if_unresolved(states: tuple[State, ...]) -> str | None:
+    """Warn (PrecisionWarning) if the states' internal energy is unresolved; returns `unresolved_message`."""
+    message = unresolved_message(states)
+    if message is not None:
+        warnings.warn(
+            f"{message}: expect noise in e and p and an unphysical stop; use precision.x64 = true",
+            PrecisionWarning,
+            stacklevel=3,
+        )
+    return message
