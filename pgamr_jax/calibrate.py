@@ -22,8 +22,10 @@ import optax
 
 from .calibration_config import CalibrateConfig
 from .config import Config, ConfigError, load_config
+from .driver import levels_of
 from .gradients import DensityL1, PrimitiveInitial, RunLoss
 from .physics import Params
+from .precision_check import warn_if_unresolved
 from .runner import Problem, build
 from .scenes import Noh
 from .scenes.noh import radius_and_direction
@@ -135,6 +137,7 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
     problems, terms = [], []
     for run_cfg, weight in runs:
         problem = build(run_cfg)
+        warn_if_unresolved(levels_of(problem.initial))  # float32 and cold gas: the gradients would be noise
         problems.append(problem)
         terms.append(Term(problem_loss(problem, cal.loss, segment), problem.params, weight))
     return Objective(tuple(terms), cal.params), start, problems

@@ -62,3 +62,12 @@ def test_warm_noh_in_float32_runs_without_a_warning(x64):
     runner.set_precision(cfg)
     result = runner.run(cfg)  # warnings are errors in the tests: a PrecisionWarning would fail this
     assert result.failure is None
+
+
+def test_a_float32_calibration_of_cold_gas_warns(x64):
+    from pgamr_jax.calibrate import build_objective
+
+    cfg = load_config("calibrate_noh_radial", ["precision.x64=false"])
+    runner.set_precision(cfg)
+    with pytest.warns(PrecisionWarning, match="cold, fast gas"):
+        build_objective(cfg)
