@@ -20,7 +20,8 @@ import numpy as np
 from .state import State
 
 RESOLUTION_LIMIT = 1e-3
-"""Warn where one rounding of E moves rho e by more than this fraction (eps E / (rho e))."""
+"""Warn where one rounding of E moves rho e by more than this fraction (eps E / (rho e)). In float32 that is
+E / (rho e) > 8400: for gamma = 5/3, flow faster than Mach 120 (cold Noh's inflow: Mach 775)."""
 
 
 class PrecisionWarning(UserWarning):
