@@ -16,6 +16,7 @@ import abc
 from collections.abc import Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -35,6 +36,32 @@ def _slab(axis: int, start: int | None, stop: int | None, ndim: int, lead: int =
     idx = [slice(None)] * (lead + ndim)
     idx[lead + axis] = slice(start, stop)
     return tuple(idx)
+
+
+def set_slab(a: Array, index: tuple, value) -> Array:
+    """`a.at[index].set(value)` for an index of static ints and unit-step slices, as one dynamic_update_slice.
+
+    `.at[].set` lowers to a scatter, which XLA on CPU turned into a select over the whole padded array for every
+    ghost slab (0.3-0.5 ms each at 512^2); an update slice is written in place. The values are the same."""
+    index = tuple(index) + (slice(None),) * (a.ndim - len(index))
+    starts, shape = [], []
+    for i, n in zip(index, a.shape, strict=True):
+        if isinstance(i, slice):
+            start, stop, step = i.indices(n)
+            if step != 1:
+                raise ValueError("set_slab: slices of unit step only")
+            starts.append(start)
+            shape.append(stop - start)
+        else:
+            starts.append(i % n)
+            shape.append(1)
+    value = jnp.broadcast_to(jnp.asarray(value, a.dtype), _squeezed(shape, index))
+    return jax.lax.dynamic_update_slice(a, value.reshape(shape), starts)
+
+
+def _squeezed(shape: list[int], index: tuple) -> tuple[int, ...]:
+    """The shape that a[index] has (the int axes dropped)."""
+    return tuple(n for n, i in zip(shape, index, strict=True) if isinstance(i, slice))
 
 
 def _map_scalars(fields: GridFields, fn) -> GridFields:
@@ -63,8 +90,8 @@ def _periodic(a: Array, axis: int, side: str, ghost: int, lead: int) -> Array:
     n = _interior_count(a, axis, lead, ghost)
     nd = a.ndim - lead
     if side == "lo":
-        return a.at[_slab(axis, 0, ghost, nd, lead)].set(a[_slab(axis, n, n + ghost, nd, lead)])
-    return a.at[_slab(axis, n + ghost, None, nd, lead)].set(a[_slab(axis, ghost, 2 * ghost, nd, lead)])
+        return set_slab(a, _slab(axis, 0, ghost, nd, lead), a[_slab(axis, n, n + ghost, nd, lead)])
+    return set_slab(a, _slab(axis, n + ghost, None, nd, lead), a[_slab(axis, ghost, 2 * ghost, nd, lead)])
 
 
 class Periodic(AbstractBoundary):
@@ -82,9 +109,9 @@ def _mirror(a: Array, axis: int, side: str, ghost: int, lead: int) -> Array:
     nd = a.ndim - lead
     if side == "lo":
         src = jnp.flip(a[_slab(axis, ghost, 2 * ghost, nd, lead)], axis=lead + axis)
-        return a.at[_slab(axis, 0, ghost, nd, lead)].set(src)
+        return set_slab(a, _slab(axis, 0, ghost, nd, lead), src)
     src = jnp.flip(a[_slab(axis, n, n + ghost, nd, lead)], axis=lead + axis)
-    return a.at[_slab(axis, n + ghost, None, nd, lead)].set(src)
+    return set_slab(a, _slab(axis, n + ghost, None, nd, lead), src)
 
 
 class Reflect(AbstractBoundary):
@@ -94,7 +121,7 @@ class Reflect(AbstractBoundary):
         out = _map_scalars(fields, lambda a, lead: _mirror(a, axis, side, ghost, lead))
         nd = fields.rho.ndim
         sl = (axis,) + _slab(axis, 0, ghost, nd) if side == "lo" else (axis,) + _slab(axis, -ghost, None, nd)
-        mom = out.mom.at[sl].multiply(-1.0)
+        mom = set_slab(out.mom, sl, -out.mom[sl])
         return GridFields(out.rho, mom, out.ener, out.ratio)
 
 
@@ -107,12 +134,12 @@ class Outflow(AbstractBoundary):
             nd = a.ndim - lead
             if side == "lo":
                 edge = a[_slab(axis, ghost, ghost + 1, nd, lead)]
-                return a.at[_slab(axis, 0, ghost, nd, lead)].set(
-                    jnp.broadcast_to(edge, _ghost_shape(a, axis, lead, ghost))
+                return set_slab(
+                    a, _slab(axis, 0, ghost, nd, lead), jnp.broadcast_to(edge, _ghost_shape(a, axis, lead, ghost))
                 )
             edge = a[_slab(axis, n + ghost - 1, n + ghost, nd, lead)]
-            return a.at[_slab(axis, n + ghost, None, nd, lead)].set(
-                jnp.broadcast_to(edge, _ghost_shape(a, axis, lead, ghost))
+            return set_slab(
+                a, _slab(axis, n + ghost, None, nd, lead), jnp.broadcast_to(edge, _ghost_shape(a, axis, lead, ghost))
             )
 
         return _map_scalars(fields, fn)
@@ -133,7 +160,7 @@ def _fold(a: Array, axis: int, ghost: int, lead: int, theta_axis: int) -> Array:
     rotated = jnp.roll(src[inner], n_theta // 2, axis=lead + theta_axis)
     dest = list(_slab(axis, 0, ghost, nd, lead))
     dest[lead + theta_axis] = slice(ghost, ghost + n_theta)
-    return a.at[tuple(dest)].set(rotated)
+    return set_slab(a, tuple(dest), rotated)
 
 
 class AxisFold(AbstractBoundary):
@@ -172,10 +199,10 @@ class Inflow(AbstractBoundary):
         u = jnp.broadcast_to(u, (fields.mom.shape[0],) + shape)
         p = jnp.broadcast_to(p, shape)
         return GridFields(
-            fields.rho.at[sl].set(rho),
-            fields.mom.at[(slice(None),) + sl].set(rho * u),
-            fields.ener.at[sl].set(total_energy(params, rho, u, p)),
-            fields.ratio.at[sl].set(1.0),
+            set_slab(fields.rho, sl, rho),
+            set_slab(fields.mom, (slice(None),) + sl, rho * u),
+            set_slab(fields.ener, sl, total_energy(params, rho, u, p)),
+            set_slab(fields.ratio, sl, 1.0),
         )
 
 
