@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from .boundary import AbstractBoundary, GridFields, Outflow, pad
+from .boundary import AbstractBoundary, GridFields, Outflow, pad, set_slab
 from .geometry.base import AbstractGeometry
 from .geometry.cartesian import Cartesian
 from .geometry.polar import Polar
@@ -114,13 +114,13 @@ class CoarseFill(AbstractBoundary):
 
         def blend(f, o, n, lead):
             idx = (slice(None),) * lead + sl
-            return f.at[idx].set(o[idx] + s * (n[idx] - o[idx]))
+            return set_slab(f, idx, o[idx] + s * (n[idx] - o[idx]))
 
         return GridFields(
             blend(fields.rho, self.old.rho, self.new.rho, 0),
             blend(fields.mom, self.old.mom, self.new.mom, 1),
             blend(fields.ener, self.old.ener, self.new.ener, 0),
-            fields.ratio.at[sl].set(1.0),
+            set_slab(fields.ratio, sl, 1.0),
         )
 
 
@@ -295,9 +295,9 @@ class TwoLevel(eqx.Module):
         mask = self.restricted[self.block]
         blk = self.block
         return State(
-            coarse.rho.at[blk].set(jnp.where(mask, rho, coarse.rho[blk])),
-            coarse.mom.at[(slice(None),) + blk].set(jnp.where(mask, mom, coarse.mom[(slice(None),) + blk])),
-            coarse.ener.at[blk].set(jnp.where(mask, ener, coarse.ener[blk])),
+            set_slab(coarse.rho, blk, jnp.where(mask, rho, coarse.rho[blk])),
+            set_slab(coarse.mom, (slice(None),) + blk, jnp.where(mask, mom, coarse.mom[(slice(None),) + blk])),
+            set_slab(coarse.ener, blk, jnp.where(mask, ener, coarse.ener[blk])),
         )
 
     def restrict_into(self, params: Params, coarse: State, fine: State, t) -> State:

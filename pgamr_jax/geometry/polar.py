@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import operators
+from ..boundary import set_slab
 from ..operators import component_sum
 from .base import AbstractGeometry, RowWindow, _masked, rows
 
@@ -180,7 +181,7 @@ class Polar(AbstractGeometry):
                 out = jnp.concatenate([out[..., n - g :], out, out[..., :g]], axis=-1)
             if self.window is not None:
                 out = jnp.where(self.window.offset == 0, out, a[..., band, :])
-            return a.at[..., band, :].set(out)
+            return set_slab(a, (slice(None),) * (a.ndim - 2) + (band,), out)
 
         return lowpass
 
