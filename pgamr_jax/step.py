@@ -230,7 +230,8 @@ class LevelSolver(eqx.Module):
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
                 k = self.rates(params, fields, lam, mass, y, moved=s > 0)
-                return jax.tree.map(lambda a, b: a.at[s].set(b), ks, k)
+                # an update slice, not .at[s].set: that scatter became a bounds-checked select over all the rates
+                return jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
 
             ks = jax.lax.cond(s < n, with_rates, lambda ks: ks, ks)
             return (ks, max_lam, min_jac, conserved), None
