@@ -19,6 +19,9 @@ import numpy as np
 
 from .state import State
 
+CURE = "use precision.x64 = true"
+"""What the warning and the failure message advise."""
+
 RESOLUTION_LIMIT = 1e-3
 """Warn where one rounding of E moves rho e by more than this fraction (eps E / (rho e)). In float32 that is
 E / (rho e) > 8400: for gamma = 5/3, flow faster than Mach 120 (cold Noh's inflow: Mach 775)."""
@@ -33,6 +36,8 @@ def rounding_of_internal_energy(states: tuple[State, ...]) -> float:
     rho e rounds to zero or below)."""
     worst = 0.0
     for s in states:
+        # repair.internal_energy's formula, in numpy float64 on the stored values: in jax it would be computed in the
+        # working precision (float32), adding the rounding it is meant to measure
         rho, mom, ener = (np.asarray(a, np.float64) for a in (s.rho, s.mom, s.ener))
         internal = ener - 0.5 * np.sum(mom**2, axis=0) / rho
         eps = np.finfo(np.asarray(s.ener).dtype).eps
@@ -59,7 +64,7 @@ def warn_if_unresolved(states: tuple[State, ...]) -> str | None:
     message = unresolved_message(states)
     if message is not None:
         warnings.warn(
-            f"{message}: expect noise in e and p and an unphysical stop; use precision.x64 = true",
+            f"{message}: expect noise in e and p and an unphysical stop; {CURE}",
             PrecisionWarning,
             stacklevel=3,
         )

@@ -26,7 +26,7 @@ from .hierarchy import Levels, TwoLevel, block_axes
 from .kernels import CubicBSpline, MPrime4
 from .limiting import EXCHANGE, PositiveRemesher
 from .physics import Params
-from .precision_check import warn_if_unresolved
+from .precision_check import CURE, warn_if_unresolved
 from .remesh import AbstractRemesher, KernelRemesher
 from .rk import SCHEMES
 from .scenes import EntropyWave, IsentropicVortex, Noh, Riemann, Riemann2D, Sedov, ShuOsher
@@ -448,7 +448,7 @@ def run(
         bar.close()
     failure = failure_message(carry.status, tuple(lv.geometry.shape for lv in problem.levels))
     if failure is not None and unresolved is not None:
-        failure = f"{failure}; {unresolved}: use precision.x64 = true"
+        failure = f"{failure}; {unresolved}: {CURE}"
     return Result(problem, gathered(carry), timings, failure, step0)
 
 
