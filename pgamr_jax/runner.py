@@ -97,6 +97,18 @@ the B-spline base changes densities near the origin and lets mass in at the oute
 first repairs the particles that the update left below the internal-energy floor (`repair.py`)."""
 
 
+def positivity_advice(cfg: Config, code: int) -> str | None:
+    """What to rerun with when a run whose remeshing has no positivity limiter lost rho > 0 or p >= 0 (failure
+    codes 2, 3): plain remeshing stops at step 1 or 2 of strong shocks (123, Toro 3-4, LeBlanc; measured)."""
+    if code not in (2, 3) or isinstance(REMESHERS[cfg.numerics.kernel], PositiveRemesher):
+        return None
+    mapped = cfg.grid.geometry in ("radial1d", "polar2d")
+    return (
+        f'numerics.kernel = "{cfg.numerics.kernel}" does not keep rho and p positive at strong shocks: rerun with '
+        f"--set numerics.kernel={'mp4_limited_mapped' if mapped else 'mp4_limited'}"
+    )
+
+
 def remesher_for(cfg: Config, geometry: AbstractGeometry) -> AbstractRemesher:
     """`numerics.kernel`'s remesher; a positive one splits its limiter between the axes by their fluxes where the
     geometry asks (polar grids: a symmetric run is then its radial1d model, docs/design-decisions.md)."""
@@ -449,6 +461,9 @@ def run(
     failure = failure_message(carry.status, tuple(lv.geometry.shape for lv in problem.levels))
     if failure is not None and unresolved is not None:
         failure = f"{failure}; {unresolved}: {CURE}"
+    advice = positivity_advice(cfg, int(carry.status.code)) if failure is not None else None
+    if advice is not None:
+        failure = f"{failure}; {advice}"
     return Result(problem, gathered(carry), timings, failure, step0)
 
 

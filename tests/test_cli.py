@@ -297,6 +297,32 @@ def _failure_step(line):
     return int(m.group(1))
 
 
+@pytest.mark.parametrize(
+    ("kernel", "geometry", "code", "advised"),
+    [
+        ("mp4", "cartesian1d", 3, "mp4_limited"),
+        ("bspline4", "cartesian2d", 2, "mp4_limited"),
+        ("mp4", "radial1d", 2, "mp4_limited_mapped"),
+        ("mp4", "polar2d", 3, "mp4_limited_mapped"),
+        ("mp4", "cartesian1d", 1, None),  # NaN: not a positivity loss
+        ("mp4", "cartesian1d", 5, None),  # particle volume: dt too large, not the remesh
+        ("mp4_positive", "cartesian1d", 3, None),  # already positive: the advice would be wrong
+        ("mp4_limited_mapped", "radial1d", 2, None),
+    ],
+)
+def test_positivity_advice_names_the_limiter_for_the_geometry(kernel, geometry, code, advised):
+    from pgamr_jax.runner import positivity_advice
+
+    preset = {"cartesian1d": "sod", "cartesian2d": "riemann2d", "radial1d": "noh_radial", "polar2d": "noh_polar"}
+    cfg = load_config(preset[geometry], [f'numerics.kernel="{kernel}"'])
+    assert cfg.grid.geometry == geometry
+    advice = positivity_advice(cfg, code)
+    if advised is None:
+        assert advice is None
+    else:
+        assert advice.endswith(f"--set numerics.kernel={advised}") and f'"{kernel}"' in advice
+
+
 def test_unphysical_123_run(tmp_path):
     out = tmp_path / "out"
     rc, stdout, stderr = run_main(["run", "123", "--out", str(out), "--set", "grid.n=[100]", "--quiet"])
@@ -307,6 +333,7 @@ def test_unphysical_123_run(tmp_path):
         assert part in line, (part, line)
     assert "pressure" in line or "density" in line
     assert "last_good.h5" in line
+    assert "rerun with --set numerics.kernel=mp4_limited;" in line  # the limiter that runs 123 (test_limiting)
     fail_step = _failure_step(line)
     assert fail_step >= 1
 
