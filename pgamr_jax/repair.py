@@ -84,11 +84,9 @@ def _collide(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, pari
     left = (idx % 2 == parity) & (idx < n - 1)
     right_of = _offset(axis, ndim, -1)  # out[j] = f[j + 1]
     m_r = jnp.where(left, shift(mass, right_of, 0), 1.0)
-    mom_r, ener_r, floor_r = shift(mom, right_of, 1), shift(ener, right_of, 0), shift(floor, right_of, 0)
-    need = jnp.maximum(
-        jnp.maximum(floor - internal_energy(mass, mom, ener), 0.0) * mass,
-        jnp.maximum(floor_r - internal_energy(m_r, mom_r, ener_r), 0.0) * m_r,
-    )
+    mom_r = shift(mom, right_of, 1)
+    deficit = jnp.maximum(floor - internal_energy(mass, mom, ener), 0.0) * mass
+    need = jnp.maximum(deficit, jnp.where(left, shift(deficit, right_of, 0), 0.0))  # the poorer partner's
     a = (mom * m_r - mom_r * mass) / (mass + m_r)  # mu (u_L - u_R)
     a2 = jnp.sum(a**2, axis=0)
     active = left & (need > 0.0) & (a2 > 0.0)
