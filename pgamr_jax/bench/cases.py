@@ -176,14 +176,17 @@ def isentropic_vortex(quick: bool) -> list[Case]:
 
 
 def throughput(quick: bool) -> list[Case]:
-    """cartesian2d, float64, RK2, plain M'4 (the isentropic vortex, periodic): a fixed number of small steps."""
+    """cartesian2d, float64, RK2, plain M'4 (the isentropic vortex, periodic): a fixed number of small steps.
+
+    The best of 4 repeats at every size (the same at every size, so the fitted cost exponent is not biased): with
+    the best of 2, 512^2 measured 2.9-3.6 M cell updates/s in four full runs on the shared machine."""
     ns = (128, 512) if quick else (128, 256, 512, 1024, 2048)
     out = []
     for x64 in (True, False):
         for n in ns if x64 else (512,):
             steps = max(4, min(40, int(40 * (256 / n) ** 2)))
             over = (f"grid.n=[{n}, {n}]", "time.dt=0.0001", f"time.t_end={steps * 1e-4!r}")
-            out.append(Case("throughput", "pgamr", f"rk2 mp4 {_prec(x64)}", n, "isentropic_vortex", over, x64, 2))
+            out.append(Case("throughput", "pgamr", f"rk2 mp4 {_prec(x64)}", n, "isentropic_vortex", over, x64, 4))
     return out
 
 
