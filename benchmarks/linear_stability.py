@@ -7,8 +7,9 @@ its largest eigenvalue modulus above 1 is the growth of a small perturbation per
 
 Measured (n = 64, plain M'4): at lambda = 0 and lambda >= sigma / 2 the radius is 1 (the conserved mean), but in
 between it is above 1: 1.0166 at sigma = 0.2, lambda = 0.05, and 1.05 at sigma = 0.4, lambda = 0.1, for RK2 and RK4
-alike; the positive remeshers linearise to M'4 there (their limiters are inactive on smooth states). This is the
-amplification seen in Sod's rarefaction fan at N = 3200 (README, "Precision and devices").
+alike; the positive remeshers linearise to M'4 there (their limiters are inactive on smooth states). The growing
+modes are 2-3 cells long (k h = 2.4-3.0); M'4 remeshing alone damps them. This is the amplification seen in Sod's
+rarefaction fan at N = 3200 (README, "Precision and devices").
 
 Run: python benchmarks/linear_stability.py [--kernel mp4] [--rk rk2] [--n 64]. Writes
 benchmarks/results/linear_stability-<kernel>-<rk>-<date>.json and a PNG map.
