@@ -132,23 +132,13 @@ class Outflow(AbstractBoundary):
         def fn(a, lead):
             n = _interior_count(a, axis, lead, ghost)
             nd = a.ndim - lead
+            # set_slab broadcasts the edge layer over the ghost layers
             if side == "lo":
-                edge = a[_slab(axis, ghost, ghost + 1, nd, lead)]
-                return set_slab(
-                    a, _slab(axis, 0, ghost, nd, lead), jnp.broadcast_to(edge, _ghost_shape(a, axis, lead, ghost))
-                )
+                return set_slab(a, _slab(axis, 0, ghost, nd, lead), a[_slab(axis, ghost, ghost + 1, nd, lead)])
             edge = a[_slab(axis, n + ghost - 1, n + ghost, nd, lead)]
-            return set_slab(
-                a, _slab(axis, n + ghost, None, nd, lead), jnp.broadcast_to(edge, _ghost_shape(a, axis, lead, ghost))
-            )
+            return set_slab(a, _slab(axis, n + ghost, None, nd, lead), edge)
 
         return _map_scalars(fields, fn)
-
-
-def _ghost_shape(a: Array, axis: int, lead: int, ghost: int) -> tuple[int, ...]:
-    shape = list(a.shape)
-    shape[lead + axis] = ghost
-    return tuple(shape)
 
 
 def _fold(a: Array, axis: int, ghost: int, lead: int, theta_axis: int) -> Array:

@@ -43,6 +43,7 @@ __all__ = [
     "DEFAULT_PRESET",
     "GEOMETRIES",
     "KERNELS",
+    "MAPPED_GEOMETRIES",
     "RADIAL_K",
     "REQUIRED",
     "RK_METHODS",
@@ -85,6 +86,9 @@ KERNELS: tuple[str, ...] = (
     "mp4_positive_polar",
     "mp4_limited_mapped",
 )
+MAPPED_GEOMETRIES: tuple[str, ...] = ("polar2d", "radial1d")
+"""Geometries with a radial axis from r = 0, mapped to a uniform logical grid (a block is a disc; the limited
+remesher for them is `mp4_limited_mapped`)."""
 RADIAL_K: tuple[int, ...] = (1, 2, 3)
 """Radial symmetry index: 1 planar, 2 cylindrical, 3 spherical."""
 
@@ -748,7 +752,7 @@ class Config:
 def _check_block(ref: RefinementConfig, grid: GridConfig) -> None:
     """The fine block lies inside the domain, on coarse cell faces."""
     ext = ref.extent
-    if grid.geometry in ("polar2d", "radial1d"):
+    if grid.geometry in MAPPED_GEOMETRIES:
         if len(ext) != 1:
             raise _err("refinement.extent", f"give the block radius R_f (one number), got {list(ext)}")
         edges = [(0, 0.0, ext[0], 0.0, grid.r_max, grid.n[0])]

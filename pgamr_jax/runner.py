@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from . import io, metrics, plots
-from .config import Config, ConfigError, config_to_toml
+from .config import MAPPED_GEOMETRIES, Config, ConfigError, config_to_toml
 from .driver import Carry, RunTimings, Stepper, TimeControl, failure_message, levels_of, simulate
 from .exact import SedovFunctions, noh_jump, sedov_shock
 from .geometry import Cartesian, Polar, Radial
@@ -102,10 +102,10 @@ def positivity_advice(cfg: Config, code: int) -> str | None:
     codes 2, 3): plain remeshing stops at step 1 or 2 of strong shocks (123, Toro 3-4, LeBlanc; measured)."""
     if code not in (2, 3) or isinstance(REMESHERS[cfg.numerics.kernel], PositiveRemesher):
         return None
-    mapped = cfg.grid.geometry in ("radial1d", "polar2d")
+    limited = "mp4_limited_mapped" if cfg.grid.geometry in MAPPED_GEOMETRIES else "mp4_limited"
     return (
         f'numerics.kernel = "{cfg.numerics.kernel}" does not keep rho and p positive at strong shocks: rerun with '
-        f"--set numerics.kernel={'mp4_limited_mapped' if mapped else 'mp4_limited'}"
+        f"--set numerics.kernel={limited}"
     )
 
 
