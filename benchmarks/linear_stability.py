@@ -1,18 +1,18 @@
-"""Linear stability of one step at a uniform flow: the spectral radius of the step's Jacobian.
+"""Linear stability of one step at a uniform flow: the spectral radius of the step's Jacobian over (sigma, Mach).
 
-A periodic 1D grid of n cells holds rho = 1, p = 1 / gamma (sound speed c = 1) and velocity U; the acoustic Courant
-number is sigma = c dt / h and the particles move lambda = U dt / h cells a step. The Jacobian of
-`LevelSolver.step` at that state (jax.jacfwd, float64) is the von Neumann amplification matrix of all modes at once;
-its largest eigenvalue modulus above 1 is the growth of a small perturbation per step.
+See `pgamr_jax.bench.stability` for the set-up (periodic 1D grid, rho = 1, c = 1, velocity U = Mach, sigma = c dt /
+h, lambda = U dt / h). Measured (n = 64, plain M'4, RK2):
 
-Measured (n = 64, plain M'4): at lambda = 0 and lambda >= sigma / 2 the radius is 1 (the conserved mean), but in
-between it is above 1: 1.0166 at sigma = 0.2, lambda = 0.05, and 1.05 at sigma = 0.4, lambda = 0.1, for RK2 and RK4
-alike; the positive remeshers linearise to M'4 there (their limiters are inactive on smooth states). The growing
-modes are 2-3 cells long (k h = 2.4-3.0); M'4 remeshing alone damps them. This is the amplification seen in Sod's
-rarefaction fan at N = 3200 (README, "Precision and devices").
+- without the hyperviscosity (``--c4 0``): at lambda = 0 and lambda >= sigma / 2 the radius is 1 (the conserved
+  mean), in between above 1: 1.0048, 1.0164, 1.054, 1.18 at sigma = 0.1, 0.2, 0.4, 0.8 (peak near U / c = 0.2), for
+  RK2 and RK4 alike, and for `mp4_positive` (its limiter is inactive on smooth states). The growing modes are 2-3
+  cells long (k h = 2.4-3.0): the remesh's mass transport at small displacements against the centred pressure
+  gradient (with the displacement's perturbation remeshed by the kernel's derivative at offset 0 instead of lambda,
+  a scratch ablation, the radius is 1 everywhere). This was the amplification in Sod's rarefaction fan at N = 3200.
+- with the default c_4 = 0.1 (`physics.hyperviscosity`): 1 everywhere on the map.
 
-Run: python benchmarks/linear_stability.py [--kernel mp4] [--rk rk2] [--n 64]. Writes
-benchmarks/results/linear_stability-<kernel>-<rk>-<date>.json and a PNG map.
+Run: python benchmarks/linear_stability.py [--kernel mp4] [--rk rk2] [--n 64] [--c4 0.1]. Writes
+benchmarks/results/linear_stability-<kernel>-<rk>-c4_<c4>-<date>.json and a PNG map.
 """
 
 import argparse
@@ -21,50 +21,18 @@ import json
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
 from matplotlib.figure import Figure  # noqa: E402
 
-from pgamr_jax import load_config  # noqa: E402
-from pgamr_jax.runner import build  # noqa: E402
-from pgamr_jax.state import State  # noqa: E402
+from pgamr_jax.bench.stability import spectral_radii  # noqa: E402
+from pgamr_jax.config import HYPERVISCOSITY  # noqa: E402
 
 SIGMAS = (0.1, 0.2, 0.4, 0.8)
 LAMBDA_OVER_SIGMA = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.25)
 """lambda / sigma = U / c: the Mach number of the uniform flow."""
-
-
-def spectral_radii(kernel: str, rk: str, n: int, sigma: float, machs) -> list[float]:
-    """Largest |eigenvalue| of one step's Jacobian at rho = 1, c = 1, u = Mach, for each Mach number."""
-    dt = sigma / n
-    cfg = load_config(
-        "entropy_wave",
-        [f"grid.n=[{n}]", "scene.amplitude=0.0", f"time.dt={dt!r}", "time.t_end=1.0"]
-        + [f'numerics.kernel="{kernel}"', f'numerics.rk="{rk}"'],
-    )
-    problem = build(cfg)
-    params, solver = problem.params, problem.solver
-    gamma = float(cfg.physics.gamma)
-
-    @jax.jit
-    def jacobian(v):
-        def step(v):
-            state = State(v[:n], v[n : 2 * n][None], v[2 * n :])
-            new, _ = solver.step(params, state, 0.0, dt)
-            return jnp.concatenate([new.rho, new.mom[0], new.ener])
-
-        return jax.jacfwd(step)(v)
-
-    out = []
-    for mach in machs:
-        rho = jnp.ones(n)
-        state = State.from_primitives(params, rho, jnp.full((1, n), mach), rho / gamma)
-        v = jnp.concatenate([state.rho, state.mom[0], state.ener])
-        out.append(float(np.max(np.abs(np.linalg.eigvals(np.asarray(jacobian(v)))))))
-    return out
 
 
 def main() -> None:
@@ -72,17 +40,26 @@ def main() -> None:
     ap.add_argument("--kernel", default="mp4")
     ap.add_argument("--rk", default="rk2")
     ap.add_argument("--n", type=int, default=64)
+    ap.add_argument("--c4", type=float, default=HYPERVISCOSITY)
     args = ap.parse_args()
+    overrides = [f'numerics.kernel="{args.kernel}"', f'numerics.rk="{args.rk}"', f"viscosity.c_4={args.c4!r}"]
     rows = []
     for sigma in SIGMAS:
-        radii = spectral_radii(args.kernel, args.rk, args.n, sigma, LAMBDA_OVER_SIGMA)
+        radii = spectral_radii(sigma, LAMBDA_OVER_SIGMA, args.n, overrides)
         rows.append({"sigma": sigma, "lambda": [m * sigma for m in LAMBDA_OVER_SIGMA], "radius": radii})
         pairs = zip(LAMBDA_OVER_SIGMA, radii, strict=True)
         print(f"sigma {sigma}: " + " ".join(f"{m * sigma:.3f}:{r:.5f}" for m, r in pairs))
     out = Path("benchmarks/results")
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"linear_stability-{args.kernel}-{args.rk}-{datetime.date.today().isoformat()}"
-    result = {"kernel": args.kernel, "rk": args.rk, "n": args.n, "mach": list(LAMBDA_OVER_SIGMA), "rows": rows}
+    stem = f"linear_stability-{args.kernel}-{args.rk}-c4_{args.c4:g}-{datetime.date.today().isoformat()}"
+    result = {
+        "kernel": args.kernel,
+        "rk": args.rk,
+        "n": args.n,
+        "c_4": args.c4,
+        "mach": list(LAMBDA_OVER_SIGMA),
+        "rows": rows,
+    }
     (out / f"{stem}.json").write_text(json.dumps(result, indent=1) + "\n")
     fig = Figure(figsize=(7, 4))
     ax = fig.subplots()
@@ -91,7 +68,7 @@ def main() -> None:
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("Mach number U / c = lambda / sigma")
     ax.set_ylabel("spectral radius of one step - 1")
-    ax.set_title(f"{args.kernel}, {args.rk}: growth per step at a uniform flow (n = {args.n})")
+    ax.set_title(f"{args.kernel}, {args.rk}, c_4 = {args.c4:g}: growth per step at a uniform flow (n = {args.n})")
     ax.legend()
     fig.savefig(out / f"{stem}.png", dpi=110, bbox_inches="tight")
     print(f"wrote {out / stem}.json and .png")

@@ -30,7 +30,7 @@ from .runner import Problem, build
 from .scenes import Noh
 from .scenes.noh import radius_and_direction
 
-LOWER = {"c_q": 0.0, "c_l": 0.0, "g1": 0.0, "g2": 0.0, "gamma": 1.0}
+LOWER = {"c_q": 0.0, "c_l": 0.0, "g1": 0.0, "g2": 0.0, "c_4": 0.0, "gamma": 1.0}
 """Each coefficient is LOWER + softplus(z)."""
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 from .config import ConfigError, _as_str, _as_table, _choice, _err, _integer, _join, _no_unknown, _real
 
-FREE_PARAMS: tuple[str, ...] = ("c_q", "c_l", "g1", "g2", "gamma")
+FREE_PARAMS: tuple[str, ...] = ("c_q", "c_l", "g1", "g2", "c_4", "gamma")
 """Coefficients that can be calibrated (the fields of `physics.Params`)."""
 
 LOSSES: tuple[str, ...] = ("l1_rho", "rel_l1_rho")

@@ -644,14 +644,23 @@ class NumericsConfig:
         _set(self, "kernel", _choice(KERNELS)("numerics.kernel", self.kernel))
 
 
+HYPERVISCOSITY = 0.1
+"""Default c_4. Remeshing at small displacements with centred differences is linearly unstable in slow flow
+(0 < U/c < 0.5; `benchmarks/linear_stability.py`); the smallest c_4 that brings the spectral radius of one step
+back to 1 is 0.067, 0.058, 0.049, 0.042, 0.048 at sigma = c dt / h = 0.1, 0.2, 0.4, 0.8, 1 (plain M'4, RK2,
+n = 64): 0.1 has a margin of 1.5 over the largest."""
+
+
 @dataclass(frozen=True)
 class ViscosityConfig:
-    """``[viscosity]``: artificial viscosity coefficients (quadratic, linear, g1, g2), all >= 0."""
+    """``[viscosity]``: artificial viscosity coefficients (quadratic, linear, g1, g2, the acoustic hyperviscosity
+    c_4), all >= 0."""
 
     c_q: float = 1.0
     c_l: float = 0.5
     g1: float = 0.0
     g2: float = 0.0
+    c_4: float = HYPERVISCOSITY
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -1,4 +1,4 @@
-"""Ideal-gas closure, artificial viscosity and Noh's artificial heat flux.
+"""Ideal-gas closure, artificial viscosity, the acoustic hyperviscosity and Noh's artificial heat flux.
 
 Physical and dissipation coefficients live in `Params`, a Module of traced arrays: changing gamma or c_q
 neither recompiles nor blocks `jax.grad`. Every branch here is finite on both sides of its `jnp.where`, and
@@ -11,6 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Real
 
+from .config import HYPERVISCOSITY
 from .operators import component_sum
 
 VISCOSITY_RADIUS = 1
@@ -27,12 +28,21 @@ class Params(eqx.Module):
     c_l: Real[Array, ""]
     g1: Real[Array, ""]
     g2: Real[Array, ""]
+    c_4: Real[Array, ""]
 
     @staticmethod
-    def make(gamma: float, c_q: float = 1.0, c_l: float = 0.5, g1: float = 0.0, g2: float = 0.0, dtype=None):
+    def make(
+        gamma: float,
+        c_q: float = 1.0,
+        c_l: float = 0.5,
+        g1: float = 0.0,
+        g2: float = 0.0,
+        c_4: float = HYPERVISCOSITY,
+        dtype=None,
+    ):
         """Params from Python numbers, as arrays of the working float dtype."""
         dt = dtype or jnp.result_type(float)
-        return Params(*(jnp.asarray(v, dtype=dt) for v in (gamma, c_q, c_l, g1, g2)))
+        return Params(*(jnp.asarray(v, dtype=dt) for v in (gamma, c_q, c_l, g1, g2, c_4)))
 
 
 def pressure(params: Params, rho, mom, ener):
@@ -56,6 +66,17 @@ def viscosity(params: Params, rho, c, divu, h):
     """q = rho (c_q h^2 (div u)^2 + c_l c h |div u|) in compression (div u < 0), else 0."""
     comp = jnp.minimum(divu, 0.0)
     return rho * (params.c_q * (h * comp) ** 2 - params.c_l * c * h * comp)
+
+
+def hyperviscosity(params: Params, rho, c, dt, h):
+    """nu = c_4 rho min(c^2 dt h^2, h^4 / dt) along an axis of cell length h: the fourth-order viscosity
+    -d/dx(nu d^3u/dx^3) damps a mode by c_4 min(sigma, 1)^2 (k h)^4 per step (sigma = c dt / h). Its work
+    goes into the energy, so total energy is kept. The remesh's mass transport at small displacements couples
+    with the centred pressure gradient into growing acoustic modes 2-3 cells long, at a rate that grows like
+    sigma^2 per step: a damping of the same order in dt removes them and vanishes as dt -> 0 (second order
+    in h at fixed CFL). Capped at sigma = 1 so that axes whose cells the acoustic limit does not bound (the
+    polar grid's first rings in theta) stay stable."""
+    return params.c_4 * rho * jnp.minimum(c**2 * dt * h**2, h**4 / dt)
 
 
 def heat_conductivity(params: Params, rho, c, divu, h):

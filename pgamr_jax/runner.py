@@ -124,7 +124,7 @@ def dtype_of(cfg: Config):
 
 def make_params(cfg: Config) -> Params:
     v = cfg.viscosity
-    return Params.make(cfg.physics.gamma, v.c_q, v.c_l, v.g1, v.g2, dtype=dtype_of(cfg))
+    return Params.make(cfg.physics.gamma, v.c_q, v.c_l, v.g1, v.g2, v.c_4, dtype=dtype_of(cfg))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -26,7 +26,7 @@ from jaxtyping import Array, Float
 
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
-from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, pressure, sound_speed, viscosity
+from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
 from .remesh import AbstractRemesher, interpolate, remesh
 from .rk import ButcherTableau
 from .state import State
@@ -131,9 +131,10 @@ class LevelSolver(eqx.Module):
         fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None) -> Particles:
+    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, dt, moved=None) -> Particles:
         """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
-        particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes)."""
+        particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes).
+        dt is the step's (the hyperviscosity scales with it)."""
         geo = self.geometry
         u = fields.mom / fields.rho
         p = pressure(params, fields.rho, fields.mom, fields.ener)
@@ -143,8 +144,9 @@ class LevelSolver(eqx.Module):
         big_p = p + viscosity(params, fields.rho, c, divu, h)
         e = p / ((params.gamma - 1.0) * fields.rho)
         heat = geo.diffusion(heat_conductivity(params, fields.rho, c, divu, h), e)
-        s_mom = -geo.gradient(big_p) / fields.ratio
-        s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
+        hyper_force, hyper_work = self._hyperviscous(params, fields.rho, c, u, dt)
+        s_mom = (hyper_force - geo.gradient(big_p)) / fields.ratio
+        s_ener = (heat + hyper_work - geo.divergence(big_p * u)) / fields.ratio
         s_mom, scalars = geo.filter_sources(s_mom, jnp.stack([s_ener, divu]), self.ghost)
         s_mom, s_ener, s_vol = self._image_sources(s_mom, scalars[0], scalars[1])
         if lam is not None:
@@ -155,6 +157,23 @@ class LevelSolver(eqx.Module):
                 stacked = jax.lax.cond(moved, lambda f: interpolate(self.kernel, lam, f), lambda f: f, stacked)
             s_mom, s_ener, s_vol = _unstack(stacked, self.geometry.vector_dim, 0, 0)
         return Particles(parts.mom / mass, parts.vol * s_mom, parts.vol * s_ener, parts.vol * s_vol)
+
+    def _hyperviscous(self, params: Params, rho, c, u, dt):
+        """Force and work of the fourth-order viscosity (`physics.hyperviscosity`), axis by axis: the momentum flux
+        nu d(d^2 u / dn^2)/dn through the faces normal to each logical axis, and its work with the face velocity
+        (Galilean invariant, total energy kept to round-off). Radius 2, as grad(p + q). On polar2d along r only
+        (`Polar.hyperviscous_axes`)."""
+        geo = self.geometry
+        ones = jnp.ones_like(rho)
+        force = [jnp.zeros_like(rho) for _ in range(u.shape[0])]
+        work = {}
+        for axis in geo.hyperviscous_axes:
+            nu = hyperviscosity(params, rho, c, dt, geo.axis_spacing(axis, self.ghost))
+            for k in range(u.shape[0]):
+                curvature = geo.axis_diffusion(ones, u[k], axis)
+                force[k] = force[k] - geo.axis_diffusion(nu, curvature, axis)
+                work[axis, k] = geo.axis_diffusion(nu, curvature, axis, weight=u[k])
+        return jnp.stack(force), -_paired_sum(work, geo.ndim)
 
     def _image_sources(self, s_mom, s_ener, s_vol):
         """Let boundaries whose ghosts are images replace the ghost-layer sources by the images' (then the
@@ -229,7 +248,7 @@ class LevelSolver(eqx.Module):
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
-                k = self.rates(params, fields, lam, mass, y, moved=s > 0)
+                k = self.rates(params, fields, lam, mass, y, dt, moved=s > 0)
                 # an update slice, not .at[s].set: that scatter became a bounds-checked select over all the rates
                 return jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
 
@@ -259,7 +278,7 @@ class LevelSolver(eqx.Module):
             if s < scheme.stages:
                 if s > 0:
                     fields = self.stage_fields(params, conserved, volume, t + scheme.c[s] * dt)
-                ks.append(self.rates(params, fields, lam, mass, y))
+                ks.append(self.rates(params, fields, lam, mass, y, dt))
         return ks, conserved, max_lam, min_jac
 
     def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
@@ -331,6 +350,22 @@ def _combine_stacked(y0: Particles, dt, coeffs: Array, ks: Particles) -> Particl
         return base + dt * acc
 
     return jax.tree.map(comb, y0, ks)
+
+
+def _paired_sum(terms: dict[tuple[int, int], Array], ndim: int) -> Array:
+    """Sum of terms keyed (axis, component), each added first to its mirror image about the diagonal (the other
+    axis, the other component), so that a 2D scene symmetric about the diagonal keeps that symmetry to the last
+    bit (addition commutes, it does not associate)."""
+    total, done = None, set()
+    for key in sorted(terms):
+        if key in done:
+            continue
+        mirror = (ndim - 1 - key[0], ndim - 1 - key[1])
+        done.update({key, mirror})
+        group = terms[key] + terms[mirror] if mirror != key and mirror in terms else terms[key]
+        total = group if total is None else total + group
+    assert total is not None
+    return total
 
 
 def _stack(*arrays: Array) -> Array:

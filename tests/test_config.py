@@ -384,7 +384,7 @@ TABLE_KEYS: dict[str, list[str]] = {
     "grid": ["geometry", "n", "lo", "hi", "r_max", "n_theta", "k"],
     "time": ["t_end", "cfl", "dt"],
     "numerics": ["rk", "kernel"],
-    "viscosity": ["c_q", "c_l", "g1", "g2"],
+    "viscosity": ["c_q", "c_l", "g1", "g2", "c_4"],
     "output": ["dir", "every"],
     "precision": ["x64"],
     "refinement": ["ratio", "extent"],

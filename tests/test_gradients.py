@@ -26,7 +26,12 @@ from pgamr_jax.runner import build
 from pgamr_jax.state import State
 from pgamr_jax.step import StepInfo
 
-NAMES = ("c_q", "c_l", "g1", "g2", "gamma")
+NAMES = ("c_q", "c_l", "g1", "g2", "c_4", "gamma")
+FD_STEP = {"gamma": 1e-6}
+"""Central-difference steps other than 1e-5. The losses are piecewise smooth (the linear viscosity switches off
+where div u crosses zero in the post-shock gas), and on noh_radial a switch lies within 1e-5 of gamma: there the
+difference quotient is 4.4e-6 off the gradient at h = 1e-5 (1.3e-3 at 1e-4), 1.3e-8 at 1e-6; for the other
+coefficients h = 1e-6 is roundoff-bound (g2: 1.0e-6 off, 7e-8 at 1e-5)."""
 SMALL = {
     "sod": ("calibrate_sod", ["grid.n=[100]", "time.dt=0.002"]),
     "noh_radial": ("calibrate_noh_radial", ["grid.n=[100]", "time.dt=0.002", "time.t_end=0.3"]),
@@ -59,8 +64,8 @@ def case(request):
 def test_gradient_matches_central_differences(case):
     value, grad = case.vg(case.values)
     assert np.isfinite(float(value))
-    h = 1e-5
     for n in NAMES:
+        h = FD_STEP.get(n, 1e-5)
         up, down = dict(case.values), dict(case.values)
         up[n] = case.values[n] + h
         down[n] = case.values[n] - h

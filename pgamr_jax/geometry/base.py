@@ -62,6 +62,20 @@ class AbstractGeometry(eqx.Module):
         """div(kappa grad f) in conservative face-flux form."""
 
     @abc.abstractmethod
+    def axis_diffusion(self, kappa: Array, f: Array, axis: int, weight: Array | None = None) -> Array:
+        """The part of div(kappa w grad f) from the faces normal to logical `axis`, in conservative face-flux form
+        (kappa and the weight w averaged to the faces; w = 1 if None): the hyperviscosity acts per axis."""
+
+    @abc.abstractmethod
+    def axis_spacing(self, axis: int, ghost: int) -> Array:
+        """Physical cell length along logical `axis`, broadcastable to the padded grid."""
+
+    @property
+    def hyperviscous_axes(self) -> tuple[int, ...]:
+        """The logical axes along which the acoustic hyperviscosity acts (`LevelSolver._hyperviscous`): all."""
+        return tuple(range(self.ndim))
+
+    @abc.abstractmethod
     def length_scale(self, ghost: int) -> Float[Array, " *padded"]:
         """Cell size h used by artificial viscosity and heat flux."""
 

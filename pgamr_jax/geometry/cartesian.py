@@ -67,11 +67,20 @@ class Cartesian(AbstractGeometry):
 
     def diffusion(self, kappa, f):
         out = None
-        for a, h in enumerate(self.spacing):
-            flux = operators.face_average(kappa, a) * operators.forward(f, a) / h
-            term = operators.face_divergence(flux, a) / h
+        for a in range(self.ndim):
+            term = self.axis_diffusion(kappa, f, a)
             out = term if out is None else out + term
         return out
+
+    def axis_diffusion(self, kappa, f, axis, weight=None):
+        h = self.spacing[axis]
+        coef = operators.face_average(kappa, axis)
+        if weight is not None:
+            coef = coef * operators.face_average(weight, axis)
+        return operators.face_divergence(coef * operators.forward(f, axis) / h, axis) / h
+
+    def axis_spacing(self, axis, ghost):
+        return jnp.asarray(self.spacing[axis])
 
     def length_scale(self, ghost):
         shape = tuple(n + 2 * ghost for n in self.shape)

@@ -143,10 +143,33 @@ class Polar(AbstractGeometry):
 
     def diffusion(self, kappa, f):
         g = self._ghost_of(f)
-        r_abs = jnp.asarray(rows(self.window, np.abs(self._r(g)), g))[:, None]
-        flux_r = operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
-        flux_t = operators.face_average(kappa, 1) * operators.forward(f, 1) / (r_abs * self.dtheta)
+        flux_r, flux_t = (self._diffusion_flux(kappa, f, a, None) for a in (0, 1))
         return self._face_sums(flux_r, flux_t, g) / self._operator_volumes(g)
+
+    def axis_diffusion(self, kappa, f, axis, weight=None):
+        g = self._ghost_of(f)
+        flux = self._diffusion_flux(kappa, f, axis, weight)
+        face = self._chord(g) * flux if axis == 0 else self.dr * flux
+        return operators.face_divergence(face, axis) / self._operator_volumes(g)
+
+    def _diffusion_flux(self, kappa, f, axis, weight):
+        """kappa w df/dn on the faces normal to `axis` (per unit face length)."""
+        coef = operators.face_average(kappa, axis)
+        if weight is not None:
+            coef = coef * operators.face_average(weight, axis)
+        return coef * operators.forward(f, axis) / self.axis_spacing(axis, self._ghost_of(f))
+
+    @property
+    def hyperviscous_axes(self):
+        """r only: the theta curvature of the Cartesian components of a radial flow is not zero (the run of a
+        symmetric scene would no longer be its radial1d model to round-off), and near the origin the theta cells
+        are not bounded by the acoustic limit (`stable_dt`)."""
+        return (0,)
+
+    def axis_spacing(self, axis, ghost):
+        if axis == 0:
+            return jnp.asarray(self.dr)
+        return jnp.asarray(rows(self.window, np.abs(self._r(ghost)), ghost))[:, None] * self.dtheta
 
     def pole_rows(self, ghost: int) -> np.ndarray:
         """Rows of the padded whole disc (ghost layers first) that the pole filter touches: those whose arc

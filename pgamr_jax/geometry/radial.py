@@ -83,9 +83,18 @@ class Radial(AbstractGeometry):
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
 
     def diffusion(self, kappa, f):
+        return self.axis_diffusion(kappa, f, 0)
+
+    def axis_diffusion(self, kappa, f, axis, weight=None):
         ghost = self._ghost_of(f)
-        flux = self._faces(f) * operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
+        coef = operators.face_average(kappa, 0)
+        if weight is not None:
+            coef = coef * operators.face_average(weight, 0)
+        flux = self._faces(f) * coef * operators.forward(f, 0) / self.dr
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
+
+    def axis_spacing(self, axis, ghost):
+        return jnp.asarray(self.dr)
 
     def length_scale(self, ghost):
         return jnp.full((self.shape[0] + 2 * ghost,), self.dr)
