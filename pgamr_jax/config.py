@@ -647,8 +647,9 @@ class NumericsConfig:
 HYPERVISCOSITY = 0.1
 """Default c_4. Remeshing at small displacements with centred differences is linearly unstable in slow flow
 (0 < U/c < 0.5; `benchmarks/linear_stability.py`); the smallest c_4 that brings the spectral radius of one step
-back to 1 is 0.067, 0.058, 0.049, 0.042, 0.048 at sigma = c dt / h = 0.1, 0.2, 0.4, 0.8, 1 (plain M'4, RK2,
-n = 64): 0.1 has a margin of 1.5 over the largest."""
+back to 1 is 0.067, 0.058, 0.050, 0.048, 0.073 at sigma = c dt / h = 0.1, 0.2, 0.4, 0.8, 1 (plain M'4, RK2,
+n = 64; the damping applied once a step, `LevelSolver.hyperviscous_rates`): 0.1 has a margin of 1.37 over the
+largest (1.5 for sigma <= 0.8)."""
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
@@ -131,10 +132,10 @@ class LevelSolver(eqx.Module):
         fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, dt, moved=None) -> Particles:
+    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None) -> Particles:
         """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
         particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes).
-        dt is the step's (the hyperviscosity scales with it)."""
+        Without the hyperviscosity, which `hyperviscous_rates` evaluates once a step."""
         geo = self.geometry
         u = fields.mom / fields.rho
         p = pressure(params, fields.rho, fields.mom, fields.ener)
@@ -144,9 +145,8 @@ class LevelSolver(eqx.Module):
         big_p = p + viscosity(params, fields.rho, c, divu, h)
         e = p / ((params.gamma - 1.0) * fields.rho)
         heat = geo.diffusion(heat_conductivity(params, fields.rho, c, divu, h), e)
-        hyper_force, hyper_work = self._hyperviscous(params, fields.rho, c, u, dt)
-        s_mom = (hyper_force - geo.gradient(big_p)) / fields.ratio
-        s_ener = (heat + hyper_work - geo.divergence(big_p * u)) / fields.ratio
+        s_mom = -geo.gradient(big_p) / fields.ratio
+        s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
         s_mom, scalars = geo.filter_sources(s_mom, jnp.stack([s_ener, divu]), self.ghost)
         s_mom, s_ener, s_vol = self._image_sources(s_mom, scalars[0], scalars[1])
         if lam is not None:
@@ -158,22 +158,36 @@ class LevelSolver(eqx.Module):
             s_mom, s_ener, s_vol = _unstack(stacked, self.geometry.vector_dim, 0, 0)
         return Particles(parts.mom / mass, parts.vol * s_mom, parts.vol * s_ener, parts.vol * s_vol)
 
+    def hyperviscous_rates(self, params: Params, fields0: GridFields, y0: Particles, dt) -> Particles:
+        """The hyperviscosity's share of the rates, from the state at the start of the step (particles on the
+        nodes, r = 1) and added to every stage's rates: the damping is applied once a step, explicitly, at 1/stages
+        the cost of a term in every stage (its own error is O(dt h^2) per unit time; the spectral radius stays 1
+        on the whole map, `benchmarks/linear_stability.py`). Filtered and imaged like the other sources."""
+        u = fields0.mom / fields0.rho
+        c = sound_speed(params, fields0.rho, pressure(params, fields0.rho, fields0.mom, fields0.ener))
+        force, work = self._hyperviscous(params, fields0.rho, c, u, dt)
+        force, scalars = self.geometry.filter_sources(force, jnp.stack([work, jnp.zeros_like(work)]), self.ghost)
+        force, work, _ = self._image_sources(force, scalars[0], scalars[1])
+        zero = jnp.zeros_like(y0.delta)
+        return Particles(zero, y0.vol * force, y0.vol * work, jnp.zeros_like(y0.vol))
+
     def _hyperviscous(self, params: Params, rho, c, u, dt):
         """Force and work of the fourth-order viscosity (`physics.hyperviscosity`), axis by axis: the momentum flux
         nu d(d^2 u / dn^2)/dn through the faces normal to each logical axis, and its work with the face velocity
         (Galilean invariant, total energy kept to round-off). Radius 2, as grad(p + q). On polar2d along r only
         (`Polar.hyperviscous_axes`)."""
         geo = self.geometry
-        ones = jnp.ones_like(rho)
-        force = [jnp.zeros_like(rho) for _ in range(u.shape[0])]
+        force = jnp.zeros_like(u)
         work = {}
         for axis in geo.hyperviscous_axes:
             nu = hyperviscosity(params, rho, c, dt, geo.axis_spacing(axis, self.ghost))
-            for k in range(u.shape[0]):
-                curvature = geo.axis_diffusion(ones, u[k], axis)
-                force[k] = force[k] - geo.axis_diffusion(nu, curvature, axis)
-                work[axis, k] = geo.axis_diffusion(nu, curvature, axis, weight=u[k])
-        return jnp.stack(force), -_paired_sum(work, geo.ndim)
+            curvature = geo.axis_flux_divergence(geo.axis_flux(None, u, axis, 1), axis, 1)
+            flux = geo.axis_flux(nu, curvature, axis, 1)
+            force = force - geo.axis_flux_divergence(flux, axis, 1)
+            face_u = operators.face_average(u, axis + 1)
+            power = geo.axis_flux_divergence(flux * face_u, axis, 1)
+            work.update({(axis, k): power[k] for k in range(u.shape[0])})
+        return force, -_paired_sum(work, geo.ndim)
 
     def _image_sources(self, s_mom, s_ener, s_vol):
         """Let boundaries whose ghosts are images replace the ghost-layer sources by the images' (then the
@@ -216,8 +230,9 @@ class LevelSolver(eqx.Module):
         and plain M'4 at 512^2 25-35 % slower: one-level runs stay unrolled. Zero tableau entries add exact
         zeros: both give the same results.
         """
+        hyper = self.hyperviscous_rates(params, fields0, y0, dt)
         if not self.loop_stages:
-            return self._unrolled_stages(params, mass, y0, fields0, t, dt, last)
+            return self._unrolled_stages(params, mass, y0, fields0, t, dt, last, hyper)
         scheme = self.scheme
         n = scheme.stages
         dtype = y0.ener.dtype
@@ -248,7 +263,7 @@ class LevelSolver(eqx.Module):
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
-                k = self.rates(params, fields, lam, mass, y, dt, moved=s > 0)
+                k = _plus(self.rates(params, fields, lam, mass, y, moved=s > 0), hyper)
                 # an update slice, not .at[s].set: that scatter became a bounds-checked select over all the rates
                 return jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
 
@@ -259,7 +274,7 @@ class LevelSolver(eqx.Module):
         (ks, max_lam, min_jac, conserved), _ = jax.lax.scan(stage, (ks, zero, zero + 1.0, blank), jnp.arange(last + 1))
         return ks, conserved, max_lam, min_jac
 
-    def _unrolled_stages(self, params: Params, mass, y0: Particles, fields0: GridFields, t, dt, last: int):
+    def _unrolled_stages(self, params: Params, mass, y0: Particles, fields0: GridFields, t, dt, last: int, hyper):
         """`_stages` with the stages unrolled (rates kept as a list)."""
         scheme = self.scheme
         rows = _tableau_rows(scheme)
@@ -278,7 +293,7 @@ class LevelSolver(eqx.Module):
             if s < scheme.stages:
                 if s > 0:
                     fields = self.stage_fields(params, conserved, volume, t + scheme.c[s] * dt)
-                ks.append(self.rates(params, fields, lam, mass, y, dt))
+                ks.append(_plus(self.rates(params, fields, lam, mass, y), hyper))
         return ks, conserved, max_lam, min_jac
 
     def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
@@ -350,6 +365,11 @@ def _combine_stacked(y0: Particles, dt, coeffs: Array, ks: Particles) -> Particl
         return base + dt * acc
 
     return jax.tree.map(comb, y0, ks)
+
+
+def _plus(k: Particles, hyper: Particles) -> Particles:
+    """Stage rates plus the hyperviscosity's (momentum and energy only)."""
+    return Particles(k.delta, k.mom + hyper.mom, k.ener + hyper.ener, k.vol)
 
 
 def _paired_sum(terms: dict[tuple[int, int], Array], ndim: int) -> Array:

@@ -62,9 +62,14 @@ class AbstractGeometry(eqx.Module):
         """div(kappa grad f) in conservative face-flux form."""
 
     @abc.abstractmethod
-    def axis_diffusion(self, kappa: Array, f: Array, axis: int, weight: Array | None = None) -> Array:
-        """The part of div(kappa w grad f) from the faces normal to logical `axis`, in conservative face-flux form
-        (kappa and the weight w averaged to the faces; w = 1 if None): the hyperviscosity acts per axis."""
+    def axis_flux(self, kappa: Array | None, f: Array, axis: int, lead: int = 0) -> Array:
+        """kappa df/dn on the faces normal to logical `axis` (face i + 1/2 stored at i; kappa averaged to the face,
+        1 if None), per unit face; f may have `lead` leading (component) axes."""
+
+    @abc.abstractmethod
+    def axis_flux_divergence(self, flux: Array, axis: int, lead: int = 0) -> Array:
+        """Net outflow of a face flux through the faces normal to `axis`, per cell volume: with `axis_flux`, the
+        axis-`axis` part of div(kappa grad f) in conservative form (the hyperviscosity acts axis by axis)."""
 
     @abc.abstractmethod
     def axis_spacing(self, axis: int, ghost: int) -> Array:

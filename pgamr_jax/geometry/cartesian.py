@@ -68,16 +68,16 @@ class Cartesian(AbstractGeometry):
     def diffusion(self, kappa, f):
         out = None
         for a in range(self.ndim):
-            term = self.axis_diffusion(kappa, f, a)
+            term = self.axis_flux_divergence(self.axis_flux(kappa, f, a), a)
             out = term if out is None else out + term
         return out
 
-    def axis_diffusion(self, kappa, f, axis, weight=None):
-        h = self.spacing[axis]
-        coef = operators.face_average(kappa, axis)
-        if weight is not None:
-            coef = coef * operators.face_average(weight, axis)
-        return operators.face_divergence(coef * operators.forward(f, axis) / h, axis) / h
+    def axis_flux(self, kappa, f, axis, lead=0):
+        grad = operators.forward(f, axis + lead) / self.spacing[axis]
+        return grad if kappa is None else operators.face_average(kappa, axis) * grad
+
+    def axis_flux_divergence(self, flux, axis, lead=0):
+        return operators.face_divergence(flux, axis + lead) / self.spacing[axis]
 
     def axis_spacing(self, axis, ghost):
         return jnp.asarray(self.spacing[axis])

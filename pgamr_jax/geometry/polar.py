@@ -143,21 +143,19 @@ class Polar(AbstractGeometry):
 
     def diffusion(self, kappa, f):
         g = self._ghost_of(f)
-        flux_r, flux_t = (self._diffusion_flux(kappa, f, a, None) for a in (0, 1))
+        r_abs = jnp.asarray(rows(self.window, np.abs(self._r(g)), g))[:, None]
+        flux_r = operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
+        flux_t = operators.face_average(kappa, 1) * operators.forward(f, 1) / (r_abs * self.dtheta)
         return self._face_sums(flux_r, flux_t, g) / self._operator_volumes(g)
 
-    def axis_diffusion(self, kappa, f, axis, weight=None):
-        g = self._ghost_of(f)
-        flux = self._diffusion_flux(kappa, f, axis, weight)
-        face = self._chord(g) * flux if axis == 0 else self.dr * flux
-        return operators.face_divergence(face, axis) / self._operator_volumes(g)
+    def axis_flux(self, kappa, f, axis, lead=0):
+        grad = operators.forward(f, axis + lead) / self.axis_spacing(axis, self._ghost_of(f))
+        return grad if kappa is None else operators.face_average(kappa, axis) * grad
 
-    def _diffusion_flux(self, kappa, f, axis, weight):
-        """kappa w df/dn on the faces normal to `axis` (per unit face length)."""
-        coef = operators.face_average(kappa, axis)
-        if weight is not None:
-            coef = coef * operators.face_average(weight, axis)
-        return coef * operators.forward(f, axis) / self.axis_spacing(axis, self._ghost_of(f))
+    def axis_flux_divergence(self, flux, axis, lead=0):
+        g = self._ghost_of(flux)
+        face = self._chord(g) * flux if axis == 0 else self.dr * flux
+        return operators.face_divergence(face, axis + lead) / self._operator_volumes(g)
 
     @property
     def hyperviscous_axes(self):

@@ -83,15 +83,16 @@ class Radial(AbstractGeometry):
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
 
     def diffusion(self, kappa, f):
-        return self.axis_diffusion(kappa, f, 0)
-
-    def axis_diffusion(self, kappa, f, axis, weight=None):
         ghost = self._ghost_of(f)
-        coef = operators.face_average(kappa, 0)
-        if weight is not None:
-            coef = coef * operators.face_average(weight, 0)
-        flux = self._faces(f) * coef * operators.forward(f, 0) / self.dr
+        flux = self._faces(f) * operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
+
+    def axis_flux(self, kappa, f, axis, lead=0):
+        grad = operators.forward(f, lead) / self.dr
+        return grad if kappa is None else operators.face_average(kappa, 0) * grad
+
+    def axis_flux_divergence(self, flux, axis, lead=0):
+        return operators.face_divergence(self._faces(flux) * flux, lead) / self.volumes(self._ghost_of(flux))
 
     def axis_spacing(self, axis, ghost):
         return jnp.asarray(self.dr)
