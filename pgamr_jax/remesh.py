@@ -38,16 +38,22 @@ def shift(a: Array, offset: tuple[int, ...], first_axis: int) -> Array:
     return jnp.pad(a, width)[tuple(index)]
 
 
-def _symmetric_sum(terms: dict[tuple[int, ...], Array]) -> Array:
-    """Sum terms keyed by shift so that swapping the two axes of every key gives the same bits."""
+def _swapped(key: tuple[int, ...]) -> tuple[int, ...]:
+    """A 2D shift's image under the swap of the two axes."""
+    return tuple(reversed(key)) if len(key) == 2 else key
+
+
+def _symmetric_sum(terms: dict[tuple[int, ...], Array], mirror=_swapped) -> Array:
+    """Sum terms keyed by shift (or any key with a `mirror` image) so that swapping the two axes of every key
+    gives the same bits: each term is added to its mirror's first (addition commutes, it does not associate)."""
     done: set[tuple[int, ...]] = set()
     total = None
     for key in sorted(terms, key=lambda k: (tuple(sorted(k)), k)):
         if key in done:
             continue
-        partner = tuple(reversed(key)) if len(key) == 2 else key
+        partner = mirror(key)
         done.update({key, partner})
-        group = terms[key] if partner == key else terms[key] + terms[partner]
+        group = terms[key] if partner == key or partner not in terms else terms[key] + terms[partner]
         total = group if total is None else total + group
     assert total is not None
     return total

@@ -28,7 +28,7 @@ from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
-from .remesh import AbstractRemesher, interpolate, remesh
+from .remesh import AbstractRemesher, _symmetric_sum, interpolate, remesh
 from .rk import ButcherTableau
 from .state import State
 
@@ -187,7 +187,10 @@ class LevelSolver(eqx.Module):
             face_u = operators.face_average(u, axis + 1)
             power = geo.axis_flux_divergence(flux * face_u, axis, 1)
             work.update({(axis, k): power[k] for k in range(u.shape[0])})
-        return force, -_paired_sum(work, geo.ndim)
+        # the work's (axis, component) terms summed with their images about the diagonal (the other axis, the other
+        # component) first: bitwise symmetric in 2D
+        last = geo.ndim - 1
+        return force, -_symmetric_sum(work, mirror=lambda key: (last - key[0], last - key[1]))
 
     def _image_sources(self, s_mom, s_ener, s_vol):
         """Let boundaries whose ghosts are images replace the ghost-layer sources by the images' (then the
@@ -370,22 +373,6 @@ def _combine_stacked(y0: Particles, dt, coeffs: Array, ks: Particles) -> Particl
 def _plus(k: Particles, hyper: Particles) -> Particles:
     """Stage rates plus the hyperviscosity's (momentum and energy only)."""
     return Particles(k.delta, k.mom + hyper.mom, k.ener + hyper.ener, k.vol)
-
-
-def _paired_sum(terms: dict[tuple[int, int], Array], ndim: int) -> Array:
-    """Sum of terms keyed (axis, component), each added first to its mirror image about the diagonal (the other
-    axis, the other component), so that a 2D scene symmetric about the diagonal keeps that symmetry to the last
-    bit (addition commutes, it does not associate)."""
-    total, done = None, set()
-    for key in sorted(terms):
-        if key in done:
-            continue
-        mirror = (ndim - 1 - key[0], ndim - 1 - key[1])
-        done.update({key, mirror})
-        group = terms[key] + terms[mirror] if mirror != key and mirror in terms else terms[key]
-        total = group if total is None else total + group
-    assert total is not None
-    return total
 
 
 def _stack(*arrays: Array) -> Array:

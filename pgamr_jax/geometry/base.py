@@ -14,6 +14,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from .. import operators
+
 
 class AbstractGeometry(eqx.Module):
     """A logically uniform grid of `shape` cells, padded with `ghost` layers on every side for computing."""
@@ -61,10 +63,12 @@ class AbstractGeometry(eqx.Module):
     def diffusion(self, kappa: Float[Array, " *padded"], f: Float[Array, " *padded"]) -> Float[Array, " *padded"]:
         """div(kappa grad f) in conservative face-flux form."""
 
-    @abc.abstractmethod
     def axis_flux(self, kappa: Array | None, f: Array, axis: int, lead: int = 0) -> Array:
         """kappa df/dn on the faces normal to logical `axis` (face i + 1/2 stored at i; kappa averaged to the face,
         1 if None), per unit face; f may have `lead` leading (component) axes."""
+        ghost = (f.shape[-1] - self.shape[-1]) // 2
+        grad = operators.forward(f, axis + lead) / self.axis_spacing(axis, ghost)
+        return grad if kappa is None else operators.face_average(kappa, axis) * grad
 
     @abc.abstractmethod
     def axis_flux_divergence(self, flux: Array, axis: int, lead: int = 0) -> Array:

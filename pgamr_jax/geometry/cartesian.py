@@ -72,10 +72,6 @@ class Cartesian(AbstractGeometry):
             out = term if out is None else out + term
         return out
 
-    def axis_flux(self, kappa, f, axis, lead=0):
-        grad = operators.forward(f, axis + lead) / self.spacing[axis]
-        return grad if kappa is None else operators.face_average(kappa, axis) * grad
-
     def axis_flux_divergence(self, flux, axis, lead=0):
         return operators.face_divergence(flux, axis + lead) / self.spacing[axis]
 

@@ -148,10 +148,6 @@ class Polar(AbstractGeometry):
         flux_t = operators.face_average(kappa, 1) * operators.forward(f, 1) / (r_abs * self.dtheta)
         return self._face_sums(flux_r, flux_t, g) / self._operator_volumes(g)
 
-    def axis_flux(self, kappa, f, axis, lead=0):
-        grad = operators.forward(f, axis + lead) / self.axis_spacing(axis, self._ghost_of(f))
-        return grad if kappa is None else operators.face_average(kappa, axis) * grad
-
     def axis_flux_divergence(self, flux, axis, lead=0):
         g = self._ghost_of(flux)
         face = self._chord(g) * flux if axis == 0 else self.dr * flux

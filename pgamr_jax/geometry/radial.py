@@ -87,10 +87,6 @@ class Radial(AbstractGeometry):
         flux = self._faces(f) * operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
 
-    def axis_flux(self, kappa, f, axis, lead=0):
-        grad = operators.forward(f, lead) / self.dr
-        return grad if kappa is None else operators.face_average(kappa, 0) * grad
-
     def axis_flux_divergence(self, flux, axis, lead=0):
         return operators.face_divergence(self._faces(flux) * flux, lead) / self.volumes(self._ghost_of(flux))
 
