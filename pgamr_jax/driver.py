@@ -21,6 +21,7 @@ from .hierarchy import Levels, TwoLevel
 from .physics import Params
 from .state import State
 from .step import MAX_DISPLACEMENT_CELLS, LevelSolver
+from .xla_options import compile_lowered
 
 Stepper = LevelSolver | TwoLevel
 """What the loop advances: one level, or the two-level hierarchy (same step / stable_dt interface)."""
@@ -224,7 +225,7 @@ def simulate(
     Segments end every `every` (time; snapshots) if given, else there are `segments` equal ones (progress).
     `on_segment(carry)` is called after each. A segment never clips a step (cfl) nor moves the step grid
     (fixed dt: step k is at k dt from t = 0), so segmentation and restarts reproduce an uninterrupted run bit
-    for bit. Compilation is done ahead of time and timed apart from the steady run.
+    for bit. Compilation is done ahead of time (with `xla_options`) and timed apart from the steady run.
     """
     import time
 
@@ -242,7 +243,7 @@ def simulate(
         stops = [k for k in stops if k > step0] or [n_steps]
         k_arg = jnp.asarray(stops[0], jnp.int32)
         tic = time.perf_counter()
-        compiled = advance_fixed_until.lower(solver, params, carry, k_arg, n_steps, tc).compile()
+        compiled = compile_lowered(advance_fixed_until.lower(solver, params, carry, k_arg, n_steps, tc))
         compile_s = time.perf_counter() - tic
         tic = time.perf_counter()
         for k_stop in stops:
@@ -262,7 +263,8 @@ def simulate(
             targets = list(np.linspace(t0, tc.t_end, segments + 1)[1:])
         dtype = levels_of(state)[0].rho.dtype
         tic = time.perf_counter()
-        compiled = advance_cfl.lower(solver, params, carry, jnp.asarray(targets[0], dtype), tc, tc.max_steps).compile()
+        lowered = advance_cfl.lower(solver, params, carry, jnp.asarray(targets[0], dtype), tc, tc.max_steps)
+        compiled = compile_lowered(lowered)
         compile_s = time.perf_counter() - tic
         tic = time.perf_counter()
         for target in targets:

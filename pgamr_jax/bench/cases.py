@@ -37,7 +37,8 @@ FULL_CUTS = (
     "noh_cartesian 800^2: about 5200 steps of 640^2 cells at cfl 0.4 (3.4e9 cell updates), over an hour here",
     "noh_cartesian 400^2 for the peers, and ours at dt = 0.1 h: minutes each (pyro 200^2 took 44 s before)",
     "sod N >= 1600 for pyro (numpy on an N x 4 strip, its time grows as N^2)",
-    "noh_polar two-level and uniform 400 run once each (no repeats): each takes one to two minutes",
+    "noh_polar two-level and uniform 400, our noh_cartesian 200^2 and 400^2, run once each (no repeats): each takes"
+    " half a minute to four minutes; our compile is timed apart from that run's steady time",
     "noh_polar two-level with the paper's block at fine 1/200: zone 2 leaves the shock at the owned edge",
     "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
 )
@@ -114,17 +115,22 @@ def noh_cartesian(quick: bool) -> list[Case]:
     def reps(n: int) -> int:  # a 400^2 run takes minutes: its first (compiling) run is its only one
         return 2 if n <= 100 else (1 if n <= 200 else 0)
 
+    def our_reps(n: int) -> int:  # our compile is timed apart from the first run's steady time; a peer's is not
+        return 2 if n <= 100 else 0
+
     out = []
     for n in ns:
         over = (f"grid.n=[{n}, {n}]", "time.cfl=0.4")
         out.append(
-            Case("noh_cartesian", "pgamr", "rk2 mp4_positive cfl 0.4", n, "noh_cartesian", over, repeats=reps(n))
+            Case("noh_cartesian", "pgamr", "rk2 mp4_positive cfl 0.4", n, "noh_cartesian", over, repeats=our_reps(n))
         )
     if not quick:
         for n in small:
             over = (f"grid.n=[{n}, {n}]", f"time.dt={0.1 / n!r}")
             out.append(
-                Case("noh_cartesian", "pgamr", "rk2 mp4_positive dt 0.1 h", n, "noh_cartesian", over, repeats=reps(n))
+                Case(
+                    "noh_cartesian", "pgamr", "rk2 mp4_positive dt 0.1 h", n, "noh_cartesian", over, repeats=our_reps(n)
+                )
             )
     for n in small:
         over = (f"grid.n=[{n}, {n}]",)
