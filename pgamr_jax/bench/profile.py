@@ -19,6 +19,8 @@ import re
 import tempfile
 import time
 
+from ..xla_options import compile_lowered
+
 SUBSTEPS: dict[str, str] = {
     "fill_ghosts": "ghost fill",
     "_image_sources": "ghost fill",
@@ -47,6 +49,9 @@ SUBSTEPS: dict[str, str] = {
     "remesh_particles": "remesh",
     "stage_fields": "ghost fill",
     "rates": "rates (other)",
+    "hyperviscous_rates": "hyperviscosity",
+    "_hyperviscous": "hyperviscosity",
+    "hyperviscosity": "hyperviscosity",
     "repair_particles": "particle repair",
     "_repair": "particle repair",
     "step": "step (other)",
@@ -100,23 +105,24 @@ def op_substeps(hlo: str) -> dict[str, str]:
 
 
 def profile_step(step, args: tuple, steps: int = 3) -> dict:
-    """Run a jitted one-step function `steps` times under the profiler; ms per step by sub-step and by op."""
+    """Run a jitted one-step function `steps` times under the profiler; ms per step by sub-step and by op. It is
+    compiled as a run's loop is (`xla_options`)."""
     import jax
 
-    compiled = step.lower(*args).compile()
+    compiled = compile_lowered(step.lower(*args))
     names = op_substeps(compiled.as_text())
-    state = jax.block_until_ready(step(*args))
+    state = jax.block_until_ready(compiled(*args))
     tic = time.perf_counter()
     cpu = time.process_time()
     for _ in range(steps):
-        jax.block_until_ready(step(*args))
+        jax.block_until_ready(compiled(*args))
     wall = (time.perf_counter() - tic) / steps
     cpu = (time.process_time() - cpu) / steps
     del state
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp):
             for _ in range(steps):
-                jax.block_until_ready(step(*args))
+                jax.block_until_ready(compiled(*args))
         data = jax.profiler.ProfileData.from_file(glob.glob(f"{tmp}/**/*.xplane.pb", recursive=True)[0])
     by_op: collections.Counter = collections.Counter()
     for plane in data.planes:
