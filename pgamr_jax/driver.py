@@ -77,15 +77,34 @@ def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Arra
     code = jnp.zeros((), jnp.int32)
     cell = jnp.zeros((), jnp.int32)
     level = jnp.zeros((), jnp.int32)
-    for lev, st in reversed(list(enumerate(levels_of(state)))):
-        p = st.pressure(params)
-        finite = jnp.isfinite(st.rho) & jnp.isfinite(p) & jnp.all(jnp.isfinite(st.mom), axis=0)
-        checks = [(1, ~finite), (2, st.rho <= 0.0), (3, p < 0.0)]
-        for c, bad in reversed(checks):
+    zero = jnp.zeros((), jnp.int32)
+
+    def checks(rho, p, mom):
+        finite = jnp.isfinite(rho) & jnp.isfinite(p)
+        for k in range(mom.shape[0]):  # unrolled: a reduction over the short component axis is slow on CPU
+            finite = finite & jnp.isfinite(mom[k])
+        return [(1, ~finite), (2, rho <= 0.0), (3, p < 0.0)]
+
+    def locate(fields):
+        """The first failing check's code and flat cell, once one has failed: argmax is a variadic reduction,
+        slow on CPU (with three in every step the state checks took 25-30 % of a 512^2 step; in this branch the
+        run measured 6-10 % faster). From the fields, not the masks, which as the branch's operands would be
+        materialised every step."""
+        c_lev, i_lev = zero, zero
+        for c, bad in reversed(checks(*fields)):
             hit = jnp.any(bad)
-            code = jnp.where(hit, c, code)
-            cell = jnp.where(hit, jnp.argmax(bad.ravel()).astype(jnp.int32), cell)
-            level = jnp.where(hit, lev, level)
+            c_lev = jnp.where(hit, c, c_lev)
+            i_lev = jnp.where(hit, jnp.argmax(bad.ravel()).astype(jnp.int32), i_lev)
+        return c_lev, i_lev
+
+    for lev, st in reversed(list(enumerate(levels_of(state)))):
+        fields = (st.rho, st.pressure(params), st.mom)
+        (_, nonfinite), (_, empty), (_, negative) = checks(*fields)
+        failed = jnp.any(nonfinite | empty | negative)
+        c_lev, i_lev = jax.lax.cond(failed, locate, lambda _: (zero, zero), fields)
+        code = jnp.where(failed, c_lev, code)
+        cell = jnp.where(failed, i_lev, cell)
+        level = jnp.where(failed, lev, level)
     move = info.max_displacement >= MAX_DISPLACEMENT_CELLS
     code = jnp.where(move, 4, code)
     code = jnp.where(info.min_jacobian <= 0.0, 5, code)
