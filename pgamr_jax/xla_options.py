@@ -9,7 +9,8 @@ steady times 13.6 s -> 12.3 s (no case more than noise slower), the matrix 190 s
 program 11.3-14.7 s -> 9.2-12.4 s of compile. One-level polar Noh compiles 1-2 s slower (7.6-8.3 s -> 9.3-9.5 s).
 Final states agree with the default emitters' to round-off (1e-12 after 30 two-level Noh steps).
 
-Only the run's loop (`driver.simulate`) takes the options: it is the program whose compile a user waits for.
+Only the run's loop (`driver.simulate`, and `bench.profile`, which times that program) takes the options: it is
+the program whose compile a user waits for.
 An XLA that does not know an option compiles without it (jax >= 0.4.35 is allowed; older XLAs lack the flag).
 """
 
