@@ -74,10 +74,8 @@ def levels_of(state: State | Levels) -> tuple[State, ...]:
 
 def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Array, Array]:
     """Failure code, level and flat cell index of the first violated check (0 if none)."""
-    code = jnp.zeros((), jnp.int32)
-    cell = jnp.zeros((), jnp.int32)
-    level = jnp.zeros((), jnp.int32)
     zero = jnp.zeros((), jnp.int32)
+    code = cell = level = zero
 
     def checks(rho, p, mom):
         finite = jnp.isfinite(rho) & jnp.isfinite(p)

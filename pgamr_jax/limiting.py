@@ -35,7 +35,7 @@ from jaxtyping import Array, Float
 
 from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
 from .operators import component_sum
-from .remesh import AbstractRemesher, _symmetric_sum, computed_apart, remesh, shift
+from .remesh import AbstractRemesher, computed_apart, remesh, shift, symmetric_sum
 from .repair import REPAIR_RADIUS, repair_particles
 
 EPS = 0.01
@@ -229,7 +229,7 @@ def positive_remesh(
 
     def low_fluxes_and_shares(lam, u):
         w_sharp, w_smooth = _weights(lam, base)
-        low, fluxes = _symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
+        low, fluxes = symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
         if diffusion > 0.0:
             vol = jnp.ones_like(u[0]) if volumes is None else volumes
             exchange = [_exchange(low, vol, a, diffusion) for a in range(ndim)]

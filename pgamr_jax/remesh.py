@@ -43,7 +43,7 @@ def _swapped(key: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(reversed(key)) if len(key) == 2 else key
 
 
-def _symmetric_sum(terms: dict[tuple[int, ...], Array], mirror=_swapped) -> Array:
+def symmetric_sum(terms: dict[tuple[int, ...], Array], mirror=_swapped) -> Array:
     """Sum terms keyed by shift (or any key with a `mirror` image) so that swapping the two axes of every key
     gives the same bits: each term is added to its mirror's first (addition commutes, it does not associate)."""
     done: set[tuple[int, ...]] = set()
@@ -135,12 +135,12 @@ def remesh(kernel: AbstractKernel, lam: Float[Array, " d *grid"], q: Float[Array
     The quantity may have leading axes (stacked fields, vector components) before the grid axes: stacking all
     fields into one array lets one set of weights serve them all.
     """
-    return _symmetric_sum(_terms(kernel, kernel_weights(kernel, lam), q, +1))
+    return symmetric_sum(_terms(kernel, kernel_weights(kernel, lam), q, +1))
 
 
 def interpolate(kernel: AbstractKernel, lam: Float[Array, " d *grid"], f: Float[Array, " *lead *grid"]) -> Array:
     """Interpolate grid fields to the displaced particles with the same kernel weights as `remesh`."""
-    return _symmetric_sum(_terms(kernel, kernel_weights(kernel, lam), f, -1))
+    return symmetric_sum(_terms(kernel, kernel_weights(kernel, lam), f, -1))
 
 
 class AbstractRemesher(eqx.Module):

@@ -28,7 +28,7 @@ from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
-from .remesh import AbstractRemesher, _symmetric_sum, interpolate, remesh
+from .remesh import AbstractRemesher, interpolate, remesh, symmetric_sum
 from .rk import ButcherTableau
 from .state import State
 
@@ -190,7 +190,7 @@ class LevelSolver(eqx.Module):
         # the work's (axis, component) terms summed with their images about the diagonal (the other axis, the other
         # component) first: bitwise symmetric in 2D
         last = geo.ndim - 1
-        return force, -_symmetric_sum(work, mirror=lambda key: (last - key[0], last - key[1]))
+        return force, -symmetric_sum(work, mirror=lambda key: (last - key[0], last - key[1]))
 
     def _image_sources(self, s_mom, s_ener, s_vol):
         """Let boundaries whose ghosts are images replace the ghost-layer sources by the images' (then the

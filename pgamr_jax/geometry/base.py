@@ -59,9 +59,14 @@ class AbstractGeometry(eqx.Module):
     def divergence(self, v: Float[Array, " d *padded"]) -> Float[Array, " *padded"]:
         """Divergence of a cell vector field."""
 
-    @abc.abstractmethod
     def diffusion(self, kappa: Float[Array, " *padded"], f: Float[Array, " *padded"]) -> Float[Array, " *padded"]:
-        """div(kappa grad f) in conservative face-flux form."""
+        """div(kappa grad f) in conservative face-flux form: the sum over the logical axes of their face fluxes'
+        net outflow (`axis_flux`, `axis_flux_divergence`)."""
+        out = None
+        for a in range(self.ndim):
+            term = self.axis_flux_divergence(self.axis_flux(kappa, f, a), a)
+            out = term if out is None else out + term
+        return out
 
     def axis_flux(self, kappa: Array | None, f: Array, axis: int, lead: int = 0) -> Array:
         """kappa df/dn on the faces normal to logical `axis` (face i + 1/2 stored at i; kappa averaged to the face,

@@ -65,13 +65,6 @@ class Cartesian(AbstractGeometry):
             out = out + operators.central(v[a], a, self.spacing[a])
         return out
 
-    def diffusion(self, kappa, f):
-        out = None
-        for a in range(self.ndim):
-            term = self.axis_flux_divergence(self.axis_flux(kappa, f, a), a)
-            out = term if out is None else out + term
-        return out
-
     def axis_flux_divergence(self, flux, axis, lead=0):
         return operators.face_divergence(flux, axis + lead) / self.spacing[axis]
 

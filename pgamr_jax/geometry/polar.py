@@ -141,13 +141,6 @@ class Polar(AbstractGeometry):
         r = jnp.asarray(rows(self.window, self._r(g), g))[:, None]
         return operators.central(f, 0, self.dr) * e_r + operators.central(f, 1, self.dtheta) / r * e_t
 
-    def diffusion(self, kappa, f):
-        g = self._ghost_of(f)
-        r_abs = jnp.asarray(rows(self.window, np.abs(self._r(g)), g))[:, None]
-        flux_r = operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
-        flux_t = operators.face_average(kappa, 1) * operators.forward(f, 1) / (r_abs * self.dtheta)
-        return self._face_sums(flux_r, flux_t, g) / self._operator_volumes(g)
-
     def axis_flux_divergence(self, flux, axis, lead=0):
         g = self._ghost_of(flux)
         face = self._chord(g) * flux if axis == 0 else self.dr * flux

@@ -82,11 +82,6 @@ class Radial(AbstractGeometry):
         flux = self._faces(v[0]) * operators.face_average(v[0], 0)
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
 
-    def diffusion(self, kappa, f):
-        ghost = self._ghost_of(f)
-        flux = self._faces(f) * operators.face_average(kappa, 0) * operators.forward(f, 0) / self.dr
-        return operators.face_divergence(flux, 0) / self.volumes(ghost)
-
     def axis_flux_divergence(self, flux, axis, lead=0):
         return operators.face_divergence(self._faces(flux) * flux, lead) / self.volumes(self._ghost_of(flux))
 
