@@ -100,11 +100,33 @@ def _collide(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, pari
     return mom - delta + shift(delta, left_of, 1), ener - work + shift(work, left_of, 0)
 
 
+def _sweep(mass: Array, floor: Array, mom: Array, ener: Array, axis: int) -> tuple[Array, Array]:
+    """The even-face pass then the odd-face pass of `axis`, as one loop over the (traced) parity: the passes are
+    compiled once (the repair is at every stage of every level; unrolled it was the largest part of the two-level
+    program)."""
+
+    def one_pass(parity, carry):
+        return _collide(mass, floor, *carry, axis, parity)
+
+    return jax.lax.fori_loop(0, 2, one_pass, (mom, ener))
+
+
 def _collisions(mass: Array, floor: Array, mom: Array, ener: Array, axes: tuple[int, ...]) -> tuple[Array, Array]:
     for axis in axes:
-        for parity in (0, 1):
-            mom, ener = _collide(mass, floor, mom, ener, axis, parity)
+        mom, ener = _sweep(mass, floor, mom, ener, axis)
     return mom, ener
+
+
+def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Array, Array]:
+    """The mean of the x-first and the y-first collisions (2D), with each axis's sweep compiled once: two turns of
+    (P, Q) -> (sweep_y(Q), sweep_x(P)) from (P, Q) = (s, s) give (sweep_y(sweep_x(s)), sweep_x(sweep_y(s)))."""
+
+    def turn(_, carry):
+        p, q = carry
+        return _sweep(mass, floor, *q, 1), _sweep(mass, floor, *p, 0)
+
+    x_first, y_first = jax.lax.fori_loop(0, 2, turn, ((mom, ener), (mom, ener)))
+    return 0.5 * (x_first[0] + y_first[0]), 0.5 * (x_first[1] + y_first[1])
 
 
 def _box_sum(f: Array, radius: int) -> Array:
@@ -146,9 +168,8 @@ def _repair(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Array, 
     ndim = mass.ndim
     if ndim == 1:
         mom, ener = _collisions(mass, floor, mom, ener, (0,))
+    elif ndim == 2:
+        mom, ener = _both_orders(mass, floor, mom, ener)
     else:
-        orders = [tuple(range(ndim)), tuple(reversed(range(ndim)))]
-        results = [_collisions(mass, floor, mom, ener, order) for order in orders]
-        mom = 0.5 * (results[0][0] + results[1][0])
-        ener = 0.5 * (results[0][1] + results[1][1])
+        raise NotImplementedError(f"particle repair in {ndim}D")
     return mom, _donate(mass, floor, mom, ener)

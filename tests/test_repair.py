@@ -209,7 +209,8 @@ def test_step_radius_counts_the_repair():
 
 def test_repair_is_bitwise_symmetric_about_the_diagonal():
     """A state symmetric under transpose (x <-> y, momentum components swapped) stays so bit for bit through the
-    repair evaluated op by op: collisions average the x-first and y-first orders, and the donation's window
+    repair evaluated op by op (`disable_jit`: the sweeps are loops, whose bodies XLA would otherwise compile and
+    fuse differently along x and y): collisions average the x-first and y-first orders, and the donation's window
     sums are symmetric."""
     from pgamr_jax.repair import _repair
 
@@ -217,6 +218,7 @@ def test_repair_is_bitwise_symmetric_about_the_diagonal():
     mass, ener0, ener = (0.5 * (a + a.T) for a in (mass, ener0, ener))
     mom0, mom = (jnp.stack([0.5 * (m[0] + m[1].T), 0.5 * (m[0] + m[1].T).T]) for m in (mom0, mom))
     floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0), 0.0)
-    mom1, ener1 = _repair(mass, floor, mom, ener)
+    with jax.disable_jit():
+        mom1, ener1 = _repair(mass, floor, mom, ener)
     assert float(jnp.max(jnp.abs(ener1 - ener))) > 1e-3  # the repair acts
     assert jnp.array_equal(ener1, ener1.T) and jnp.array_equal(mom1[0], mom1[1].T)
