@@ -78,12 +78,21 @@ def computed_apart(fn, *args):
 
     XLA on CPU removes optimisation barriers before it fuses, and it fuses a cheap producer into every consumer:
     a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter's step had
-    4x the fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart. Both
-    branches are `fn`, so the predicate (a NaN test of one input element, which XLA cannot fold) changes nothing;
-    gradients and vmap pass through `lax.cond` as through `fn`."""
+    4x the fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart.
+    The predicate is a NaN test of one input element, which XLA cannot fold; the other branch fills the outputs
+    with NaN (zeros for integers), so a NaN input stays a NaN output for the guard to report, and only `fn` is
+    compiled (with `fn` in both branches the paper's two-level program held two copies of the limiter's fluxes,
+    1171 optimised HLO lines each per level). Gradients and vmap pass through `lax.cond` as through `fn`."""
     probe = jax.tree.leaves(args)[0]
     probe = probe[(0,) * probe.ndim]
-    return jax.lax.cond(probe == probe, fn, fn, *args)
+
+    def poisoned(*a):
+        def fill(s):
+            return jnp.full(s.shape, jnp.nan if jnp.issubdtype(s.dtype, jnp.inexact) else 0, s.dtype)
+
+        return jax.tree.map(fill, jax.eval_shape(fn, *a))
+
+    return jax.lax.cond(probe == probe, fn, poisoned, *args)
 
 
 def pad_grid(a: Array, radius: int, first_axis: int) -> Array:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pgamr_jax.kernels import MPrime4
-from pgamr_jax.remesh import interpolate, remesh
+from pgamr_jax.remesh import computed_apart, interpolate, remesh
 
 K = MPrime4()
 LAMS = np.linspace(-0.999, 0.999, 401)
@@ -77,3 +77,23 @@ def test_remesh_gradient_is_finite():
     q = jnp.linspace(1.0, 2.0, 12)
     g = jax.grad(lambda l: jnp.sum(remesh(K, l, q) ** 2))(lam)
     assert bool(jnp.all(jnp.isfinite(g)))
+
+
+def test_computed_apart_is_fn_and_keeps_a_nan_input_loud():
+    """computed_apart(fn, ...) gives fn's values (same pytree, None leaves included) and its gradient; with a NaN
+    in the probed element every float output is NaN (the branch that is not fn), so the guard still sees it."""
+
+    def fn(x, y):
+        return {"a": jnp.sin(x) * y, "b": [x + 1.0, jnp.cumsum(y)], "none": None, "n": jnp.sum(x > 0)}
+
+    x = jnp.linspace(0.1, 1.0, 7)
+    y = jnp.cos(x)
+    out, ref = jax.jit(lambda x, y: computed_apart(fn, x, y))(x, y), jax.jit(fn)(x, y)
+    assert jax.tree.structure(out) == jax.tree.structure(ref)
+    for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(ref), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-15)
+    g = jax.grad(lambda x: jnp.sum(computed_apart(fn, x, y)["a"]))(x)
+    np.testing.assert_allclose(g, jnp.cos(x) * y, rtol=1e-14)
+    bad = computed_apart(fn, x.at[0].set(jnp.nan), y)
+    assert all(bool(jnp.all(jnp.isnan(a))) for a in (bad["a"], *bad["b"]))
+    assert int(bad["n"]) == 0
