@@ -20,7 +20,7 @@ from jaxtyping import Array, Bool, Float, Int
 from .hierarchy import Levels, TwoLevel
 from .physics import Params
 from .state import State
-from .step import MAX_DISPLACEMENT_CELLS, LevelSolver
+from .step import MAX_DISPLACEMENT_CELLS, LevelSolver, StepInfo
 from .xla_options import compile_lowered
 
 Stepper = LevelSolver | TwoLevel
@@ -113,10 +113,26 @@ def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Arra
 def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None) -> Carry:
     """One step; on failure keep the old state and record the failure (only the first one counts).
 
-    `solver` is anything with `step(params, state, t, dt) -> (state, info)`; `check(new, params, info) ->
-    (code, level, cell)` finds the failure (default: the checks of the level states and of StepInfo).
+    `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo;
+    `check(new, params, info) -> (code, level, cell)` finds the failure (default: the checks of the level states
+    and of StepInfo).
+
+    The step runs in a `lax.cond` on the carry's status: after a failure nothing more is computed, and the new
+    state is a buffer that the checks and the keep-the-old-state select read. As a plain value, XLA fused the
+    final remesh into each of its readers (the state fusions and the checks' reductions): the checks then cost
+    a quarter of a step at 512^2 on CPU, against a few per cent in the cond (measured in one process,
+    alternating).
     """
-    new, info = solver.step(params, carry.state, carry.t, dt)
+    dtype = carry.max_displacement.dtype
+
+    def stepped(state):
+        new, info = solver.step(params, state, carry.t, dt)
+        return new, StepInfo(jnp.asarray(info.max_displacement, dtype), jnp.asarray(info.min_jacobian, dtype))
+
+    def skipped(state):
+        return state, StepInfo(jnp.zeros((), dtype), jnp.ones((), dtype))
+
+    new, info = jax.lax.cond(carry.status.ok, stepped, skipped, carry.state)
     code, level, cell = (check or _first_bad)(new, params, info)
     good = (code == 0) & carry.status.ok
     state = jax.tree.map(lambda a, b: jnp.where(good, a, b), new, carry.state)
