@@ -18,8 +18,10 @@ CASES = {
     # the fold through the origin and the pole filter on the first slab, the exact inflow on the last
     "noh_polar": ("noh_polar", ["grid.n=[64]", "time.t_end=0.005"]),
     # two levels: the fine block's 160 rings cut into slabs, the coarse level replicated
-    "two_level_radial": ("noh_radial", ["grid.n=[50]", "refinement.ratio=8", "refinement.extent=[0.4]",
-                                        "time.dt=0.004", "time.t_end=0.04"]),
+    "two_level_radial": (
+        "noh_radial",
+        ["grid.n=[50]", "refinement.ratio=8", "refinement.extent=[0.4]", "time.dt=0.004", "time.t_end=0.04"],
+    ),
     # outflow on both ends, float32
     "sod_float32": ("sod", ["grid.n=[64]", "time.t_end=0.05", "precision.x64=false"]),
 }

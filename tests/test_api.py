@@ -14,8 +14,11 @@ from pgamr_jax import ConfigError, config_from_dict, list_presets, load_config, 
 def sod():
     cfg = config_from_dict(
         {
-            "scene": {"name": "riemann", "left": {"rho": 1.0, "u": 0.0, "p": 1.0}, "right": {"rho": 0.125, "u": 0.0,
-                                                                                        "p": 0.1}},
+            "scene": {
+                "name": "riemann",
+                "left": {"rho": 1.0, "u": 0.0, "p": 1.0},
+                "right": {"rho": 0.125, "u": 0.0, "p": 0.1},
+            },
             "grid": {"n": [100]},
             "time": {"t_end": 0.1, "cfl": 0.4},
         }
@@ -27,7 +30,11 @@ def test_config_in_code_equals_the_preset_with_overrides(sod):
     cfg, _ = sod
     preset = load_config("sod", ["grid.n=[100]", "time.t_end=0.1"])
     assert (cfg.scene, cfg.grid, cfg.time, cfg.numerics, cfg.viscosity) == (
-        preset.scene, preset.grid, preset.time, preset.numerics, preset.viscosity,
+        preset.scene,
+        preset.grid,
+        preset.time,
+        preset.numerics,
+        preset.viscosity,
     )
     assert "sod" in list_presets() and "noh_paper" in list_presets()
 

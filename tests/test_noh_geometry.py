@@ -52,14 +52,17 @@ GEOMETRIES = [
 ]
 
 
-REST_CASES = [
-    pytest.param(*g.values, remesher, id=f"{name}-{g.id}")
-    for name, remesher in (("mp4", KernelRemesher(MPrime4())), ("hat", PositiveRemesher(base="hat")))
-    for g in GEOMETRIES
-] + [  # radial only: the polar compile of the bounded 2D remesh and repair costs a minute
-    pytest.param(*g.values, PositiveRemesher(bounded=True, base="hat", diffusion=EXCHANGE), id=f"mapped-{g.id}")
-    for g in GEOMETRIES[1:]
-]
+REST_CASES = (
+    [
+        pytest.param(*g.values, remesher, id=f"{name}-{g.id}")
+        for name, remesher in (("mp4", KernelRemesher(MPrime4())), ("hat", PositiveRemesher(base="hat")))
+        for g in GEOMETRIES
+    ]
+    + [  # radial only: the polar compile of the bounded 2D remesh and repair costs a minute
+        pytest.param(*g.values, PositiveRemesher(bounded=True, base="hat", diffusion=EXCHANGE), id=f"mapped-{g.id}")
+        for g in GEOMETRIES[1:]
+    ]
+)
 
 
 @pytest.mark.parametrize("geo, bcs, remesher", REST_CASES)

@@ -117,14 +117,33 @@ def test_two_processes_run_as_one(tmp_path):
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     overrides = ["grid.n=[64]", "time.t_end=0.05"]
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count=2 {FAST_COMPILE}", PYTHONPATH=str(ROOT),
-               JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo")
+    env = dict(
+        os.environ,
+        XLA_FLAGS=f"--xla_force_host_platform_device_count=2 {FAST_COMPILE}",
+        PYTHONPATH=str(ROOT),
+        JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
+    )
     sets = [a for o in [*overrides, "parallel.devices=4"] for a in ("--set", o)]
     procs = [
         subprocess.Popen(
-            [sys.executable, "-m", "pgamr_jax.cli", "run", "sod", *sets, "--quiet", "--out", str(tmp_path),
-             "--distributed", f"127.0.0.1:{port},2,{rank}"],
-            env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-m",
+                "pgamr_jax.cli",
+                "run",
+                "sod",
+                *sets,
+                "--quiet",
+                "--out",
+                str(tmp_path),
+                "--distributed",
+                f"127.0.0.1:{port},2,{rank}",
+            ],
+            env=env,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         for rank in (0, 1)
     ]
