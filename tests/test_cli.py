@@ -397,8 +397,8 @@ def test_too_large_fixed_dt_exits_3(tmp_path):
 def test_fixed_dt_run_reaches_t_end_exactly(tmp_path):
     """driver.TimeControl promises that t_end is reached exactly (the last step is shortened).
 
-    Fails at present: driver.advance_fixed shortens the last step to t_end - k * dt, but the carried time is the
-    running sum of the dt's, which drifts from k * dt; here the run ends at 0.20000000000000004.
+    The last step must be t_end - (carried t), not t_end - k * dt: the carried time is the running sum of the
+    dt's, which drifts from k * dt (with t_end - k * dt this run ended at 0.20000000000000004).
     """
     cfg = _entropy_wave_file(tmp_path / "ew_dt.toml", t_end=0.2, dt=0.01)
     out = tmp_path / "out"
@@ -409,7 +409,7 @@ def test_fixed_dt_run_reaches_t_end_exactly(tmp_path):
     t_file = read_snapshot(out / "final.h5").time
     assert s["t_end"] == 0.2 and t_file == 0.2, (
         f"fixed-dt run ended at t = {s['t_end']!r} (final.h5 time {t_file!r}), not exactly t_end = 0.2: "
-        "bug in driver.advance_fixed (last step uses t_end - k*dt instead of t_end - carried t)"
+        "the last step must be t_end - carried t, not t_end - k * dt"
     )
 
 
