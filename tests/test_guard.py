@@ -1,12 +1,14 @@
 """The unphysical-state guard names the first violated check and its cell: a non-finite value before density <= 0
 before pressure < 0, the coarse level before the fine one, and a clean state passes (the cell is located only
-after a check has failed, `driver._first_bad`)."""
+after a check has failed, `driver._first_bad`); a failed step is recorded once and the last good state is kept
+(`driver.guarded_step`)."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgamr_jax.driver import _first_bad
+from pgamr_jax.driver import Carry, TimeControl, _first_bad, advance_fixed
 from pgamr_jax.hierarchy import Levels
 from pgamr_jax.physics import Params
 from pgamr_jax.state import State
@@ -67,3 +69,29 @@ def test_step_diagnostics_are_checked():
     squeezed = StepInfo(jnp.asarray(0.1), jnp.asarray(-0.1))
     assert int(_first_bad(uniform(), PARAMS, moved)[0]) == 4
     assert int(_first_bad(uniform(), PARAMS, squeezed)[0]) == 5
+
+
+class Draining(eqx.Module):
+    """A stepper that takes 0.3 off the density of cell 5 at each step (1.0 -> 0.7 -> 0.4 -> 0.1 -> -0.2), and
+    reports its diagnostics in float32 whatever the state's dtype."""
+
+    def step(self, params, state, t, dt):
+        rho = state.rho.at[..., 5].add(-0.3)
+        return State(rho, state.mom, state.ener), StepInfo(jnp.float32(0.1), jnp.float32(1.0))
+
+
+def test_a_failed_step_is_recorded_and_the_last_good_state_kept_through_the_later_steps():
+    """Six scanned steps (`advance_fixed` goes on after a failure): step 4 drives rho to -0.2, so the run records
+    (rho <= 0, step 4, t = 0.4, cell 5), keeps the state of step 3, and the two later steps change nothing."""
+    state = uniform((2, 8))
+    tc = TimeControl(t_end=0.6, dt=0.1)
+    carry = advance_fixed(Draining(), PARAMS, Carry.start(state), 0, 6, tc, 6)
+    status = carry.status
+    assert (int(status.code), int(status.step), int(status.cell), int(status.level)) == (2, 4, 5, 0)
+    assert float(status.time) == pytest.approx(0.4, abs=1e-15)
+    assert int(carry.step) == 3 and float(carry.t) == pytest.approx(0.3, abs=1e-15)
+    expected = np.ones((2, 8))
+    expected[:, 5] = 1.0 - 3 * 0.3
+    np.testing.assert_allclose(np.asarray(carry.state.rho), expected, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(np.asarray(carry.state.ener), np.asarray(state.ener))
+    assert carry.max_displacement.dtype == state.rho.dtype
