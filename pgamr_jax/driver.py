@@ -118,10 +118,10 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None) 
     and of StepInfo).
 
     The step runs in a `lax.cond` on the carry's status: after a failure nothing more is computed, and the new
-    state is a buffer that the checks and the keep-the-old-state select read. As a plain value, XLA fused the
-    final remesh into each of its readers (the state fusions and the checks' reductions): the checks then cost
-    a quarter of a step at 512^2 on CPU, against a few per cent in the cond (measured in one process,
-    alternating).
+    state is a buffer that the checks and the keep-the-old-state select read, for the reason given at
+    `remesh.computed_apart` (XLA fused the final remesh into each reader: the checks cost a quarter of a 512^2
+    step on CPU, a few per cent in the cond). Not `computed_apart` itself: its predicate is a NaN probe and its
+    other branch poisons the outputs; here the other branch is the skip after a failure.
     """
     dtype = carry.max_displacement.dtype
 
