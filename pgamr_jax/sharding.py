@@ -41,13 +41,13 @@ from jax.sharding import PartitionSpec as P
 
 from .boundary import AbstractBoundary, GridFields, Periodic
 from .geometry import Cartesian, Polar, Radial
-from .geometry.base import RowWindow
+from .geometry.base import SLAB_AXIS, RowWindow
 from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost
 from .physics import Params
 from .state import State
 from .step import LevelSolver, StepInfo
 
-AXIS = "slabs"
+AXIS = SLAB_AXIS
 """Name of the mesh axis along which the grid's logical axis 0 is cut."""
 
 

@@ -13,6 +13,11 @@ centred differences in conservative form keep mass, momentum and energy to round
 the plain V_p interp(F) of the paper (r = 1 + O(h^2)), and at the first stage (particles on the nodes) it is
 exactly that.
 
+On grids whose cell volumes vary (polar, cylindrical and spherical radial) every remesh is followed by the
+conservative volume-defect correction (`volume_defect.py`), which keeps uniform states, and there the volume
+source takes the conservative share too (V_p interp(div u / r)), so that the particles' total volume changes only
+by what crosses the boundary.
+
 Before each remesh the remesher may repair the particles whose internal energy the update drove below a floor
 (the positive remeshers do, conservatively: `repair.py`); for the plain kernels this is the identity.
 """
@@ -24,11 +29,11 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from . import operators
+from . import operators, volume_defect
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
-from .remesh import AbstractRemesher, interpolate, remesh, symmetric_sum
+from .remesh import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum
 from .rk import ButcherTableau
 from .state import State
 
@@ -114,15 +119,24 @@ class LevelSolver(eqx.Module):
     def remesh_particles(self, mass, parts: Particles, with_volume: bool = True) -> tuple[Array, Array | None, Array]:
         """Remesh particles (m, m u, m E, and V if asked) onto the padded grid: (stacked extensive sums, V, lam)."""
         g = self.ghost
-        lam = self.geometry.logical_displacement(parts.delta, g)
-        conserved, extra = self.remesher.remesh_conserved(
-            lam,
-            _stack(mass, parts.mom, parts.ener),
-            self.geometry.vector_dim,
-            parts.vol[None] if with_volume else None,
-            volumes=self.geometry.volumes(g),
-        )
-        return conserved, None if extra is None else extra[0], lam
+        geo = self.geometry
+        lam = geo.logical_displacement(parts.delta, g)
+        vol = geo.volumes(g)
+        corrects = geo.corrects_volume_defect
+        extra = parts.vol[None] if with_volume or corrects else None
+
+        def remeshed(lam, stacked, extra):
+            return self.remesher.remesh_conserved(lam, stacked, geo.vector_dim, extra, volumes=vol)
+
+        stacked = _stack(mass, parts.mom, parts.ener)
+        if not corrects:
+            conserved, extra = remeshed(lam, stacked, extra)
+            return conserved, None if extra is None else extra[0], lam
+        # computed apart: the correction reads the remeshed fields at several offsets, and XLA would fuse the
+        # remesh's stencil sums into each of those reads
+        conserved, extra = computed_apart(remeshed, lam, stacked, extra)
+        conserved = volume_defect.corrected(conserved, extra[0], vol, g, geo.preceding_defect)
+        return conserved, extra[0], lam
 
     def stage_fields(self, params: Params, conserved, volume, t) -> GridFields:
         """Grid fields of remeshed stage particles, the ghosts refilled at time t."""
@@ -142,12 +156,19 @@ class LevelSolver(eqx.Module):
         c = sound_speed(params, fields.rho, p)
         h = geo.length_scale(self.ghost)
         divu = geo.divergence(u)
+        # the ghost rows' divergence replaced by their images' (the polar fold): the signed-r faces of the rows
+        # below r = 0 do not close for a flow across the origin, and grad q at the first ring reads them
+        divu = self._image_sources(divu)[0]
         big_p = p + viscosity(params, fields.rho, c, divu, h)
         e = p / ((params.gamma - 1.0) * fields.rho)
         heat = geo.diffusion(heat_conductivity(params, fields.rho, c, divu, h), e)
         s_mom = -geo.gradient(big_p) / fields.ratio
         s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
-        s_mom, scalars = geo.filter_sources(s_mom, jnp.stack([s_ener, divu]), self.ghost)
+        # where the volume defect is corrected, the volume source takes the conservative share too: the particles'
+        # total volume then changes by what crosses the boundary, not by the stages' interpolation error, which
+        # the correction would carry out through the outer face (`volume_defect.py`)
+        s_div = divu / fields.ratio if geo.corrects_volume_defect else divu
+        s_mom, scalars = geo.filter_sources(s_mom, jnp.stack([s_ener, s_div]), self.ghost)
         s_mom, s_ener, s_vol = self._image_sources(s_mom, scalars[0], scalars[1])
         if lam is not None:
             stacked = _stack(s_mom, s_ener, s_vol)
@@ -192,11 +213,12 @@ class LevelSolver(eqx.Module):
         last = geo.ndim - 1
         return force, -symmetric_sum(work, mirror=lambda key: (last - key[0], last - key[1]))
 
-    def _image_sources(self, s_mom, s_ener, s_vol):
-        """Let boundaries whose ghosts are images replace the ghost-layer sources by the images' (then the
-        ghost particles move exactly like the interior particles they mirror), then refill the periodic axes."""
+    def _image_sources(self, *fields):
+        """Let boundaries whose ghosts are images replace the ghost-layer values of fields (sources, div u) by the
+        images' (then the ghost particles move exactly like the interior particles they mirror), then refill the
+        periodic axes."""
         g = self.ghost
-        out = [s_mom, s_ener, s_vol]
+        out = list(fields)
         for axis, (lo, hi) in enumerate(self.boundaries):
             for side, b in (("lo", lo), ("hi", hi)):
                 out = [b.image_sources(a, axis, side, g, a.ndim - self.geometry.ndim) for a in out]
@@ -249,20 +271,26 @@ class LevelSolver(eqx.Module):
         def stage(carry, s):
             ks, max_lam, min_jac, _ = carry
 
+            corrects = self.geometry.corrects_volume_defect  # then the remesh returns the volume too
+
             def moved(ks):
                 y = self._repaired(mass, y0, _combine_stacked(y0, dt, coef[s], ks))
-                conserved, _, lam = self.remesh_particles(mass, y, with_volume=False)
-                return y, conserved, lam
+                conserved, volume, lam = self.remesh_particles(mass, y, with_volume=False)
+                return (y, conserved, lam) + ((volume,) if corrects else ())
 
-            y, conserved, lam = jax.lax.cond(s > 0, moved, lambda ks: (y0, blank, lam0), ks)
+            skip = (y0, blank, lam0) + ((vol,) if corrects else ())
+            y, conserved, lam, *moved_volume = jax.lax.cond(s > 0, moved, lambda ks: skip, ks)
             tracked = self._track(max_lam, min_jac, lam, y, vol)
             max_lam, min_jac = jax.tree.map(lambda a, b: jnp.where(s > 0, a, b), tracked, (max_lam, min_jac))
 
             def with_rates(ks):
                 def remeshed(_):
                     # the volume as `remesh_conserved` remeshes its `extra` fields (plain kernel); apart here, as the
-                    # last stage (traced s) needs none
-                    volume = remesh(self.kernel, lam, y.vol[None])[0]
+                    # last stage (traced s) needs none, unless the volume-defect correction remeshed it already
+                    if corrects:
+                        volume = moved_volume[0]
+                    else:
+                        volume = remesh(self.kernel, lam, y.vol[None])[0]
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)

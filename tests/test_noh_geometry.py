@@ -78,39 +78,70 @@ def test_state_at_rest_stays_at_rest(geo, bcs, remesher):
     assert np.max(np.abs(np.asarray(carry.state.velocity()))) < 1e-12
 
 
-def test_polar_translation_error_away_from_the_origin_is_the_remesh_truncation_error():
-    """A uniform state translating at U across a polar grid is not kept to round-off by mass-conservative M'4
-    remeshing, and this says why, away from the origin (rings n/4 .. 3n/4). To first order in the displacement
-    the remesh of the particle masses rho r is minus the centred logical differences of rho r lambda (M'4 is 1 at
-    0 and has slope -/+ 1/2 at -/+ 1). For x += U dt, lambda_xi = U dt cos(theta) / dr is independent of r, so
-    the r-difference is U dt cos(theta) exactly, while the theta-difference of r lambda_eta = -U dt
-    sin(theta) / dtheta is -U dt cos(theta) sin(dtheta) / dtheta. One step thus changes the density by
-    -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r, a second-order truncation error (dtheta^2 / 6), not round-off.
-    Measured at 40 x 16, U dt = dr / 80: within 3.8 % of that (the second-order-in-displacement terms: 15 % at
-    four times the displacement, linear in it); the bound is 10 %."""
-    n, n_theta, lam = 40, 16, 0.0125
+def _translating(n=40, n_theta=16, lam=0.0125, speed=(0.1, 0.03)):
+    """A uniform gas moving at `speed` across a 40 x 16 polar disc (outflow edge), dt = lam dr / speed_x."""
     geo = Polar(n, n_theta, 1.0)
     bcs = ((AxisFold(), Outflow()), (Periodic(), Periodic()))
     params = Params.make(1.4, 1.0, 0.5, 0.5, 2.0)
-    speed = 0.1
-    dt = lam * geo.dr / speed
-    u = jnp.stack([jnp.full(geo.shape, speed), jnp.zeros(geo.shape)])
+    u = jnp.stack([jnp.full(geo.shape, v) for v in speed])
     state = State.from_primitives(params, jnp.ones(geo.shape), u, jnp.ones(geo.shape))
+    return geo, bcs, params, state, lam * geo.dr / speed[0]
+
+
+def test_polar_remeshed_volume_defect_is_the_remesh_truncation_error():
+    """Why a translating uniform state needs the volume-defect correction on polar2d (`volume_defect.py`): the
+    remeshed particle volumes V^r do not tile the cells. To first order in the displacement the remesh of the
+    volumes r is minus the centred logical differences of r lambda (M'4 is 1 at 0 and has slope -/+ 1/2 at
+    -/+ 1). For x += U dt, lambda_xi = U dt cos(theta) / dr is independent of r, so the r-difference is U dt
+    cos(theta) exactly, while the theta-difference of r lambda_eta = -U dt sin(theta) / dtheta is -U dt cos(theta)
+    sin(dtheta) / dtheta: V^r / V - 1 = -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r away from the origin, a
+    second-order truncation error (dtheta^2 / 6). Measured at 40 x 16, U dt = dr / 80, rings n/4 .. 3n/4: within
+    3.8 % of that (the second-order-in-displacement terms: 15 % at four times the displacement); the bound is
+    10 %. At the origin the kink of the folded volumes |r| adds a first-order defect (1.2e-2 in the first ring)."""
+    from pgamr_jax.boundary import interior
+    from pgamr_jax.remesh import remesh
+
+    geo, bcs, params, state, dt = _translating(speed=(0.1, 0.0))
     solver = LevelSolver(geo, bcs, KernelRemesher(MPrime4()), MIDPOINT)
-    carry, _ = simulate(solver, params, state, TimeControl(t_end=dt, dt=dt))
-    assert int(carry.step) == 1
+    g = solver.ghost
+    _, parts, lam, _ = solver.final_particles(params, state, 0.0, dt)
+    defect = np.asarray(interior(remesh(MPrime4(), lam, parts.vol[None])[0] / geo.volumes(g) - 1.0, g))
+    n, n_theta = geo.n_r, geo.n_theta
     dtheta = 2 * np.pi / n_theta
     r = (np.arange(n) + 0.5) * geo.dr
     theta = (np.arange(n_theta) + 0.5) * dtheta
-    predicted = -speed * dt * np.cos(theta)[None, :] * (1 - np.sin(dtheta) / dtheta) / r[:, None]
+    predicted = -0.1 * dt * np.cos(theta)[None, :] * (1 - np.sin(dtheta) / dtheta) / r[:, None]
     bulk = slice(n // 4, 3 * n // 4)
-    error = np.asarray(carry.state.rho)[bulk] - 1.0
-    assert np.max(np.abs(error - predicted[bulk])) <= 0.1 * np.max(np.abs(predicted[bulk]))
+    assert np.max(np.abs(defect[bulk] - predicted[bulk])) <= 0.1 * np.max(np.abs(predicted[bulk]))
+    assert np.max(np.abs(defect[0])) > 1e-2
+
+
+@pytest.mark.parametrize(
+    "remesher",
+    [
+        pytest.param(KernelRemesher(MPrime4()), id="mp4"),
+        pytest.param(PositiveRemesher(base=("bspline", "hat"), split_by_flux=True), id="mp4_positive_polar"),
+    ],
+)
+def test_translating_state_stays_uniform_on_polar2d(remesher):
+    """A uniform state translating at U = (0.1, 0.03) (across the grid's axes and through the origin) stays
+    uniform to 1e-12 over 100 steps on every ring, the first included (measured 2.5e-14 and 7.3e-14 in density,
+    1.4e-14 and 4.5e-14 in velocity, plain and positive M'4): the remeshed volume defect is moved conservatively
+    (`volume_defect.py`), and the divergence in the ghost rows below r = 0 is their images' (without either, the
+    first ring's density is off by more than 1e-3 after one step). U dt = dr / 80 (c dt / dr = 0.15); at
+    c dt / dr = 0.59 a state at rest itself grows from round-off near the origin (1.5e-7 after 100 steps), with or
+    without the correction."""
+    geo, bcs, params, state, dt = _translating()
+    carry, _ = simulate(LevelSolver(geo, bcs, remesher, MIDPOINT), params, state, TimeControl(t_end=100 * dt, dt=dt))
+    assert int(carry.step) == 100
+    assert np.max(np.abs(np.asarray(carry.state.rho) - 1.0)) < 1e-12
+    u = np.asarray(carry.state.velocity())
+    assert np.max(np.abs(u[0] - 0.1)) < 1e-12 and np.max(np.abs(u[1] - 0.03)) < 1e-12
 
 
 def test_noh_radial_preset():
     """noh_radial (k = 2, dr = 1/400, dt = 5e-4, t = 0.6): relative L1 over r < 0.8 <= 0.02, plateau within 2 % of
-    16, shock radius within 0.005 of 0.2 (measured 0.0037, 15.84, 0.2008; coefficients from a 72-point scan)."""
+    16, shock radius within 0.005 of 0.2 (measured 0.00353, 15.86, 0.2006; coefficients from a 72-point scan)."""
     result = run(load_config("noh_radial"))
     assert result.failure is None and result.time == 0.6
     err = result.errors()
@@ -127,11 +158,11 @@ def test_polar_geometry_builds_from_config():
 
 
 def test_noh_polar_coarse_keeps_angular_symmetry_and_is_the_radial_run():
-    """noh_polar at dr = 1/100 (dt = 2e-3, t = 0.6): angular symmetry to 1e-10 (measured 2.9e-13) with the pole
-    filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0140, 0.2030); and its ring average
+    """noh_polar at dr = 1/100 (dt = 2e-3, t = 0.6): angular symmetry to 1e-10 (measured 2.6e-13) with the pole
+    filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0137, 0.2022); and its ring average
     equals noh_radial (k = 2) at the same dr: max relative density difference over r > 0.05 at most 1e-10
-    (measured 1.5e-13; the issue's bar is 1 %). The full dr = 1/400 presets (measured: 6.6e-12 apart; relative L1
-    0.00368, plateau 15.84, shock 0.2008, wall minimum 15.60, asymmetry 5.1e-12) are a benchmark."""
+    (measured 2.1e-13; the issue's bar is 1 %). The full dr = 1/400 presets (measured: relative L1 0.00353, plateau
+    15.86, shock 0.2006, wall minimum 15.65, asymmetry 7.9e-12) are a benchmark (`benchmarks/noh_presets.py`)."""
     over = ["grid.n=[100]", "time.dt=0.002"]
     result = run(load_config("noh_polar", over))
     assert result.failure is None
@@ -214,8 +245,9 @@ def test_polar_fold_through_the_origin_conserves_mass():
 
 
 def test_noh_spherical_preset():
-    """Spherical Noh (k = 3, dr = 1/400, t = 0.6): plateau within 3 % of 64 (measured 62.53 with the scanned
-    c_q = 0.25, g1 = 0.5, g2 = 2), shock within 0.005 of 0.2 (measured 0.2014)."""
+    """Spherical Noh (k = 3, dr = 1/400, t = 0.6): plateau within 3 % of 64 (measured 62.67 with the scanned
+    c_q = 0.25, g1 = 0.5, g2 = 2; 62.54 before the volume-defect correction), shock within 0.005 of 0.2 (measured
+    0.2010)."""
     err = run(load_config("noh_spherical")).errors()
     assert abs(err["plateau"] - 64.0) <= 0.03 * 64.0 and abs(err["shock_radius"] - 0.2) <= 0.005
 
@@ -232,9 +264,11 @@ def test_noh_planar_preset():
 def test_polar_mass_change_is_the_mass_that_entered_through_the_outer_boundary():
     """polar2d (noh_polar at 40 x 16 rings, warm gas, plain M'4): over 10 steps, the change of the total mass
     equals what the inflow ghost particles remeshed into the disc minus what the disc's particles remeshed into
-    the outer ghost rows, to 1e-12 relative (measured 2.7e-16; 0.256 entered over the 10 steps). The exchange is
-    read from each step's final particles: M'4 is linear in the mass, so the two transfers are remeshes of the
-    masses of one region each. The fold at r = 0 nets zero (its ghosts are images) and the pole filter keeps each
+    the outer ghost rows, less what the volume-defect correction carried out through the outer face, to 1e-12
+    relative (measured 1.6e-16; 0.256 entered over the 10 steps, and the defect's outflow, up to 2.8e-6 a step,
+    is 8.7e-7 of the mass when left out). The exchange is read from each step's final particles: M'4 is linear
+    in the mass, so the two transfers are remeshes of the masses of one region each. The fold at r = 0 nets zero
+    (its ghosts are images), the correction only moves mass between rings inside, and the pole filter keeps each
     ring's mass."""
     from pgamr_jax.remesh import remesh
 
@@ -252,16 +286,27 @@ def test_polar_mass_change_is_the_mass_that_entered_through_the_outer_boundary()
     step = jax.jit(solver.step)
     final = jax.jit(solver.final_particles)
     state, t, dt = problem.initial, 0.0, 0.004
-    worst, entered_total = 0.0, 0.0
+    worst, entered_total, defects = 0.0, 0.0, []
+    vol_padded = geo.volumes(g)
+    edge = g + geo.n_r - 1  # the last ring
     for _ in range(10):
-        mass, _, lam, _ = final(params, state, t, dt)
+        mass, parts, lam, _ = final(params, state, t, dt)
         into = remesh(MPrime4(), lam, jnp.where(outer_rows, mass, 0.0))  # sources: their periodic images too
         out_of = remesh(MPrime4(), lam, jnp.where(disc_rows, mass, 0.0))
         entered = float(jnp.sum(jnp.where(disc, into, 0.0)) - jnp.sum(jnp.where(outer, out_of, 0.0)))
+        # the volume defect's flux through the outer face: the disc's whole defect, split over the columns, with
+        # the density of its donor ring (`volume_defect.py`)
+        m_r, v_r = remesh(MPrime4(), lam, jnp.stack([mass, parts.vol]))
+        defect = float(jnp.sum(jnp.where(disc, v_r - vol_padded, 0.0)))
+        donor = edge if defect > 0 else edge + 1
+        density = m_r[donor, g : g + geo.n_theta] / v_r[donor, g : g + geo.n_theta]
+        entered -= defect / geo.n_theta * float(jnp.sum(density))
+        defects.append(abs(defect * float(jnp.mean(density))))
         new, _ = step(params, state, t, dt)
         change = float(np.sum(np.asarray(new.rho) * vol) - np.sum(np.asarray(state.rho) * vol))
         worst = max(worst, abs(change - entered) / float(np.sum(np.asarray(new.rho) * vol)))
         entered_total += entered
         state, t = new, t + dt
     assert entered_total > 0.1  # about 2 pi (1 + t) u0 R dt per step: mass does come in
+    print(f"worst {worst:.3g}, largest defect outflow {max(defects):.3g}")
     assert worst <= 1e-12, worst

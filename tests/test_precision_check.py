@@ -47,7 +47,7 @@ def test_resolved_states_are_not_flagged(preset, overrides, dtype):
 
 
 def test_cold_radial_noh_in_float32_warns_and_its_failure_says_why(x64):
-    # measured: float32 cold noh_radial goes unphysical at step 582 (t = 0.29), pressure < 0 near the outer edge
+    # measured: float32 cold noh_radial goes unphysical at step 233 (t = 0.1165), pressure < 0 near the outer edge
     cfg = load_config("noh_radial", ["precision.x64=false"])
     runner.set_precision(cfg)
     with pytest.warns(PrecisionWarning, match="use precision.x64 = true"):

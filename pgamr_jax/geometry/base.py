@@ -114,6 +114,17 @@ class AbstractGeometry(eqx.Module):
     """Whether a positive remesh on this grid splits its limiter between the axes by their fluxes
     (`runner.remesher_for`); the equal split measured better on Cartesian Noh."""
 
+    @property
+    def corrects_volume_defect(self) -> bool:
+        """Whether the remeshed quantities get the conservative volume-defect correction (`volume_defect.py`):
+        on grids whose cell volumes vary with r (polar, cylindrical and spherical radial), where remeshing does
+        not keep a uniform state; Cartesian grids keep it without."""
+        return False
+
+    def preceding_defect(self, total: Array) -> Array | None:
+        """The volume defect of the rows before this grid's (None: the grid starts at r = 0)."""
+        return None
+
 
 def _masked(rate: Array, mask) -> Array:
     """Rates outside `mask` (None: everywhere inside) set to zero, so they do not limit dt."""
@@ -134,6 +145,17 @@ class RowWindow(eqx.Module):
     def take(self, a, ghost: int, axis: int = 0) -> Array:
         """Rows offset - ghost .. offset + count + ghost of `a`, a constant over the whole padded grid's rows."""
         return jax.lax.dynamic_slice_in_dim(jnp.asarray(a), self.offset, self.count + 2 * ghost, axis)
+
+
+SLAB_AXIS = "slabs"
+"""Name of the mesh axis along which a decomposed grid's logical axis 0 is cut (`sharding.py`)."""
+
+
+def preceding_sum(window: RowWindow, total: Array) -> Array:
+    """The sum of `total` over the slabs before this one (inside `shard_map` over SLAB_AXIS)."""
+    totals = jax.lax.all_gather(total, SLAB_AXIS)
+    before = jnp.arange(totals.shape[0]) * window.count < window.offset
+    return jnp.sum(jnp.where(before, totals, 0.0))
 
 
 def rows(window: RowWindow | None, a, ghost: int, axis: int = 0):

@@ -24,7 +24,7 @@ import numpy as np
 from .. import operators
 from ..boundary import set_slab
 from ..operators import component_sum
-from .base import AbstractGeometry, RowWindow, _masked, rows
+from .base import AbstractGeometry, RowWindow, _masked, preceding_sum, rows
 
 
 class Polar(AbstractGeometry):
@@ -140,6 +140,13 @@ class Polar(AbstractGeometry):
         e_r, e_t = self._basis(g)
         r = jnp.asarray(rows(self.window, self._r(g), g))[:, None]
         return operators.central(f, 0, self.dr) * e_r + operators.central(f, 1, self.dtheta) / r * e_t
+
+    @property
+    def corrects_volume_defect(self) -> bool:
+        return True
+
+    def preceding_defect(self, total):
+        return None if self.window is None else preceding_sum(self.window, total)
 
     def axis_flux_divergence(self, flux, axis, lead=0):
         g = self._ghost_of(flux)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import operators
-from .base import AbstractGeometry, RowWindow, _masked, rows
+from .base import AbstractGeometry, RowWindow, _masked, preceding_sum, rows
 
 _OMEGA = {1: 1.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
 
@@ -81,6 +81,13 @@ class Radial(AbstractGeometry):
         ghost = self._ghost_of(v)
         flux = self._faces(v[0]) * operators.face_average(v[0], 0)
         return operators.face_divergence(flux, 0) / self.volumes(ghost)
+
+    @property
+    def corrects_volume_defect(self) -> bool:
+        return self.k > 1
+
+    def preceding_defect(self, total):
+        return None if self.window is None else preceding_sum(self.window, total)
 
     def axis_flux_divergence(self, flux, axis, lead=0):
         return operators.face_divergence(self._faces(flux) * flux, lead) / self.volumes(self._ghost_of(flux))
