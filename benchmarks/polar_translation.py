@@ -5,10 +5,11 @@ disc of radius 1 (fold at r = 0, outflow at r = 1), 100 steps of dt = 0.08 / n_r
 plain M'4 and mp4_positive_polar. Records max |rho - 1| and |u - U| over r < 0.5 after 100 steps, and the change
 of each of the first rings after one step. Writes benchmarks/results/polar_translation-<date>.json.
 
-Expected from the method (METHOD-NOTES 3.4): the remeshed mass per logical cell, rho |r|, has a kink at r = 0 in
-the folded representation, so the first rings take an error first order in the displacement; a state at rest is
-exact (tested). Away from the origin one step changes the density by the remesh's truncation error
--U dt cos(theta) (1 - sin(dtheta) / dtheta) / r (tested in tests/test_noh_geometry.py).
+Expected: uniform to round-off on every ring. Without the volume-defect correction (`pgamr_jax/volume_defect.py`)
+the remeshed particle volumes do not tile the cells: away from the origin one step changed the density by the
+remesh's truncation error -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r, and the kink of the folded volumes |r|
+at r = 0 gave the first rings an error first order in the displacement (results/polar_translation-2026-12-13.json,
+measured before the correction). Both are tested in tests/test_noh_geometry.py.
 """
 
 import datetime
@@ -33,7 +34,10 @@ from pgamr_jax.state import State  # noqa: E402
 from pgamr_jax.step import LevelSolver  # noqa: E402
 
 U = 0.1
-REMESHERS = {"mp4": KernelRemesher(MPrime4()), "mp4_positive_polar": PositiveRemesher(base=("bspline", "hat"))}
+REMESHERS = {
+    "mp4": KernelRemesher(MPrime4()),
+    "mp4_positive_polar": PositiveRemesher(base=("bspline", "hat"), split_by_flux=True),
+}
 
 
 def translate(n: int, n_theta: int, remesher, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
