@@ -16,9 +16,37 @@ from jaxtyping import Array, Float, Int
 
 from .. import operators
 
+SLAB_AXIS = "slabs"
+"""Name of the mesh axis along which a decomposed grid's logical axis 0 is cut (`sharding.py`)."""
+
+
+class RowWindow(eqx.Module):
+    """Rows offset .. offset + count of logical axis 0: one device's slab of a decomposed grid (`sharding.py`).
+
+    The offset is traced (every device runs the same program, `lax.axis_index` tells which slab it holds), so a
+    windowed geometry computes its position-dependent constants for the whole padded grid (numpy, as without a
+    window) and takes its rows with a dynamic slice.
+    """
+
+    count: int = eqx.field(static=True)
+    offset: Int[Array, ""]
+
+    def take(self, a, ghost: int, axis: int = 0) -> Array:
+        """Rows offset - ghost .. offset + count + ghost of `a`, a constant over the whole padded grid's rows."""
+        return jax.lax.dynamic_slice_in_dim(jnp.asarray(a), self.offset, self.count + 2 * ghost, axis)
+
+    def preceding_sum(self, total: Array) -> Array:
+        """The sum of `total` over the slabs before this one (inside `shard_map` over SLAB_AXIS)."""
+        totals = jax.lax.all_gather(total, SLAB_AXIS)
+        before = jnp.arange(totals.shape[0]) * self.count < self.offset
+        return jnp.sum(jnp.where(before, totals, 0.0))
+
 
 class AbstractGeometry(eqx.Module):
     """A logically uniform grid of `shape` cells, padded with `ghost` layers on every side for computing."""
+
+    window: eqx.AbstractVar[RowWindow | None]
+    """The slab of rows that one device holds (`sharding.py`); None for the whole grid."""
 
     @property
     @abc.abstractmethod
@@ -122,40 +150,14 @@ class AbstractGeometry(eqx.Module):
         return False
 
     def preceding_defect(self, total: Array) -> Array | None:
-        """The volume defect of the rows before this grid's (None: the grid starts at r = 0)."""
-        return None
+        """The volume defect of the rows before this slab's, from this slab's `total` (None: the whole grid,
+        which starts at r = 0)."""
+        return None if self.window is None else self.window.preceding_sum(total)
 
 
 def _masked(rate: Array, mask) -> Array:
     """Rates outside `mask` (None: everywhere inside) set to zero, so they do not limit dt."""
     return rate if mask is None else jnp.where(mask, rate, 0.0)
-
-
-class RowWindow(eqx.Module):
-    """Rows offset .. offset + count of logical axis 0: one device's slab of a decomposed grid (`sharding.py`).
-
-    The offset is traced (every device runs the same program, `lax.axis_index` tells which slab it holds), so a
-    windowed geometry computes its position-dependent constants for the whole padded grid (numpy, as without a
-    window) and takes its rows with a dynamic slice.
-    """
-
-    count: int = eqx.field(static=True)
-    offset: Int[Array, ""]
-
-    def take(self, a, ghost: int, axis: int = 0) -> Array:
-        """Rows offset - ghost .. offset + count + ghost of `a`, a constant over the whole padded grid's rows."""
-        return jax.lax.dynamic_slice_in_dim(jnp.asarray(a), self.offset, self.count + 2 * ghost, axis)
-
-
-SLAB_AXIS = "slabs"
-"""Name of the mesh axis along which a decomposed grid's logical axis 0 is cut (`sharding.py`)."""
-
-
-def preceding_sum(window: RowWindow, total: Array) -> Array:
-    """The sum of `total` over the slabs before this one (inside `shard_map` over SLAB_AXIS)."""
-    totals = jax.lax.all_gather(total, SLAB_AXIS)
-    before = jnp.arange(totals.shape[0]) * window.count < window.offset
-    return jnp.sum(jnp.where(before, totals, 0.0))
 
 
 def rows(window: RowWindow | None, a, ghost: int, axis: int = 0):

@@ -24,7 +24,7 @@ import numpy as np
 from .. import operators
 from ..boundary import set_slab
 from ..operators import component_sum
-from .base import AbstractGeometry, RowWindow, _masked, preceding_sum, rows
+from .base import AbstractGeometry, RowWindow, _masked, rows
 
 
 class Polar(AbstractGeometry):
@@ -144,9 +144,6 @@ class Polar(AbstractGeometry):
     @property
     def corrects_volume_defect(self) -> bool:
         return True
-
-    def preceding_defect(self, total):
-        return None if self.window is None else preceding_sum(self.window, total)
 
     def axis_flux_divergence(self, flux, axis, lead=0):
         g = self._ghost_of(flux)

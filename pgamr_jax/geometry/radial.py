@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import operators
-from .base import AbstractGeometry, RowWindow, _masked, preceding_sum, rows
+from .base import AbstractGeometry, RowWindow, _masked, rows
 
 _OMEGA = {1: 1.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
 
@@ -85,9 +85,6 @@ class Radial(AbstractGeometry):
     @property
     def corrects_volume_defect(self) -> bool:
         return self.k > 1
-
-    def preceding_defect(self, total):
-        return None if self.window is None else preceding_sum(self.window, total)
 
     def axis_flux_divergence(self, flux, axis, lead=0):
         return operators.face_divergence(self._faces(flux) * flux, lead) / self.volumes(self._ghost_of(flux))
