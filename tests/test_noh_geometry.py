@@ -140,14 +140,33 @@ def test_translating_state_stays_uniform_on_polar2d(remesher):
 
 
 def test_noh_radial_preset():
-    """noh_radial (k = 2, dr = 1/400, dt = 5e-4, t = 0.6): relative L1 over r < 0.8 <= 0.02, plateau within 2 % of
-    16, shock radius within 0.005 of 0.2 (measured 0.00353, 15.86, 0.2006; coefficients from a 72-point scan)."""
+    """noh_radial (k = 2, dr = 1/400, dt = 5e-4, t = 0.6) against the cold exact solution, at the figures of
+    benchmarks/results/noh_presets-volume-defect-2026-12-17.json with margins: relative L1 over r < 0.8 <= 0.0040
+    (0.00353 there; without the heat flux 0.00697), plateau within 1 % of 16 (15.86), wall minimum >= 15.3 (15.65;
+    without the heat flux 9.49), shock within 0.002 of 0.2, under one cell (0.2006)."""
     result = run(load_config("noh_radial"))
     assert result.failure is None and result.time == 0.6
     err = result.errors()
-    assert err["rel_l1_rho"] <= 0.02
-    assert abs(err["plateau"] - 16.0) <= 0.02 * 16.0
-    assert abs(err["shock_radius"] - 0.2) <= 0.005
+    assert err["rel_l1_rho"] <= 0.0040
+    assert abs(err["plateau"] - 16.0) <= 0.01 * 16.0
+    assert err["wall_min"] >= 15.3
+    assert abs(err["shock_radius"] - 0.2) <= 0.002
+
+
+def test_noh_paper_default_run():
+    """The default run (`pgamr run`: noh_paper, two levels, p0 = 1e-3) against its reference state (plateau 15.78,
+    shock 0.2019 at t = 0.6), at the figures of noh_presets-volume-defect-2026-12-17.json with margins: relative L1
+    <= 0.0045 (0.00395 there), plateau within 2 % of 15.78 (15.61), wall minimum >= 15.2 (15.43), shock within
+    0.002 of 0.2019 (0.2025), angular symmetry to 1e-10."""
+    result = run(load_config("noh_paper"))
+    assert result.failure is None and result.time == pytest.approx(0.6, abs=1e-12)
+    err = result.errors()
+    assert err["plateau_exact"] == pytest.approx(15.78, abs=0.005)
+    assert err["rel_l1_rho"] <= 0.0045
+    assert abs(err["plateau"] - 15.78) <= 0.02 * 15.78
+    assert err["wall_min"] >= 15.2
+    assert abs(err["shock_radius"] - 0.2019) <= 0.002
+    assert err["asymmetry"] <= 1e-10
 
 
 def test_polar_geometry_builds_from_config():
@@ -245,11 +264,13 @@ def test_polar_fold_through_the_origin_conserves_mass():
 
 
 def test_noh_spherical_preset():
-    """Spherical Noh (k = 3, dr = 1/400, t = 0.6): plateau within 3 % of 64 (measured 62.67 with the scanned
-    c_q = 0.25, g1 = 0.5, g2 = 2; 62.54 before the volume-defect correction), shock within 0.005 of 0.2 (measured
-    0.2010)."""
+    """Spherical Noh (k = 3, dr = 1/400, t = 0.6) at the figures of noh_presets-volume-defect-2026-12-17.json with
+    margins: relative L1 <= 0.0020 (0.00162 there), plateau within 3 % of 64 (62.67), wall minimum >= 57 (59.7),
+    shock within 0.002 of 0.2 (0.2010)."""
     err = run(load_config("noh_spherical")).errors()
-    assert abs(err["plateau"] - 64.0) <= 0.03 * 64.0 and abs(err["shock_radius"] - 0.2) <= 0.005
+    assert err["rel_l1_rho"] <= 0.0020
+    assert abs(err["plateau"] - 64.0) <= 0.03 * 64.0 and err["wall_min"] >= 57.0
+    assert abs(err["shock_radius"] - 0.2) <= 0.002
 
 
 def test_noh_planar_preset():
