@@ -4,7 +4,7 @@ Before each evaluation on the grid the padded arrays get their ghost layers fill
 the value of the later axis' rule applied to the earlier axis' ghosts). Ghost cells become ghost particles that
 move and are remeshed like interior ones; what they deposit into the interior is the boundary flux, what the
 interior deposits into the ghosts is discarded. Clipping deposits at the last cell instead destroys the solution
-at inflow and outflow boundaries (measured in the 1D prototype).
+at inflow and outflow boundaries (a known hazard from the 1D prototype, DESIGN.md).
 
 Each condition is a small Module; `GridFields` is what they fill: density, momentum (vector components first),
 total energy, and the ratio of remeshed particle volume to cell volume used by the conservative source share.
@@ -42,7 +42,7 @@ def set_slab(a: Array, index: tuple, value) -> Array:
     """`a.at[index].set(value)` for an index of static ints and unit-step slices, as one dynamic_update_slice.
 
     `.at[].set` lowers to a scatter, which XLA on CPU turned into a select over the whole padded array for every
-    ghost slab (0.3-0.5 ms each at 512^2); an update slice is written in place. The values are the same."""
+    ghost slab; an update slice is written in place. The values are the same."""
     index = tuple(index) + (slice(None),) * (a.ndim - len(index))
     starts, shape = [], []
     for i, n in zip(index, a.shape, strict=True):

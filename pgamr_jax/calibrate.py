@@ -262,7 +262,7 @@ def final_carries(objective: Objective, values: dict) -> list:
 
 def run_metrics(objective: Objective, problems: list[Problem], values: dict[str, float]) -> list[dict]:
     """Each run's reported metrics (`Result.errors`) at the given coefficients, from the differentiable runs
-    themselves (the production while loop gives the same to ~1e-12: same arithmetic, fused differently)."""
+    themselves (the production while loop gives the same to round-off: same arithmetic, fused differently)."""
     from .driver import RunTimings, failure_message
     from .runner import Result
 

@@ -1,10 +1,10 @@
 """A persistent cache of compiled programs for the command line.
 
-Compiling a run costs more than many runs take (the paper's two-level Noh step: 13.8 s on 2 CPU cores, its run
-20 s). Programs depend on the scene, the grid, the numerics and the precision, not on the traced parameters
-(gamma, c_q, c_l, g1, g2), so a second `pgamr run` or `pgamr calibrate` of the same set-up can load its program
-from disk: measured 13.8 s -> 2.1 s for `noh_paper_cold` (tracing and lowering remain). The cache is JAX's own
-(keyed by the program, the jax version and the device), so a changed program never loads a stale one.
+Compiling a run costs more than many runs take (the paper's two-level Noh step among them). Programs depend on
+the scene, the grid, the numerics and the precision, not on the traced parameters (gamma, c_q, c_l, g1, g2), so a
+second `pgamr run` or `pgamr calibrate` of the same set-up can load its program from disk, and only tracing and
+lowering remain (docs/design-decisions.md, "A persistent compile cache for the command line"). The cache is JAX's
+own (keyed by the program, the jax version and the device), so a changed program never loads a stale one.
 
 A directory that cannot be written or read only makes JAX warn; the run compiles as without the cache. Only
 the command line turns it on; the library, the tests and the benchmarks (which time cold compiles) do not.

@@ -2,12 +2,13 @@
 
 The production loop (`driver.advance_fixed_until`) is a `while_loop`, which reverse mode cannot differentiate.
 Here a run of n steps is a `lax.scan`, and every step is `jax.checkpoint`-ed: reverse mode keeps one state per
-step and recomputes one step at a time, instead of storing every intermediate of every stage (1.6 GB for 1200
-steps of radial Noh at 400 cells, measured). With `segment = L` the steps are also grouped into checkpointed
-segments of L steps: then it keeps one state per segment plus the L states of the segment being differentiated,
-O(n / L + L) states (L ~ sqrt(n) is best), for one more forward pass. Both are plain scans, so forward mode
-(`jax.jvp`) works too. The loop is written against a *stepper*: anything with
-`step(params, state, t, dt) -> (state, info)`, as `LevelSolver` is, so a multilevel hierarchy plugs in.
+step and recomputes one step at a time, instead of storing every intermediate of every stage, which takes more
+memory and time (docs/design-decisions.md, "Differentiable runs are a scan with every step checkpointed"). With
+`segment = L` the steps are also grouped into checkpointed segments of L steps: then it keeps one state per
+segment plus the L states of the segment being differentiated, O(n / L + L) states (L ~ sqrt(n) is best), for
+one more forward pass. Both are plain scans, so forward mode (`jax.jvp`) works too. The loop is written against
+a *stepper*: anything with `step(params, state, t, dt) -> (state, info)`, as `LevelSolver` is, so a multilevel
+hierarchy plugs in.
 
 The guard of the production loop runs inside (`driver.guarded_step`): a failed step keeps the old state and is
 recorded in `carry.status`; a loss over a failed run is finite but meaningless, so callers must read the status.

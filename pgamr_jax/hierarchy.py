@@ -48,8 +48,8 @@ coarse nodes) use M'4 in coarse cells."""
 
 POSITIVE_TRANSFER_KERNEL = CubicBSpline()
 """Restriction falls back toward the B-spline transfer (weights >= 0, same support) where M'4's would make rho or
-rho e non-positive: M'4 transfer of cold gas (e ~ 1e-6 of the kinetic energy) next to a shock does (measured:
-cold Noh's first coarse step)."""
+rho e non-positive, as its negative lobes do for cold gas next to a shock (docs/design-decisions.md, "Restriction
+by M'4 remeshing with a positive fallback")."""
 
 
 class AxisBlock(eqx.Module):

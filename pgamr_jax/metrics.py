@@ -11,7 +11,7 @@ def l1(num: np.ndarray, exact: np.ndarray, volume: np.ndarray, mask: np.ndarray 
 
 
 def convergence_order(n: np.ndarray, errors: np.ndarray) -> float:
-    """Fitted slope of log(error) against log(1/N) over all resolutions: the measured order."""
+    """Fitted slope of log(error) against log(1/N) over all resolutions: the observed order of convergence."""
     return float(-np.polyfit(np.log(np.asarray(n, float)), np.log(np.asarray(errors, float)), 1)[0])
 
 

@@ -2,8 +2,9 @@
 
 Every operator reads its neighbours by static slices and leaves its outermost `radius` layers zero (they have
 no neighbour there); callers pad with enough ghost layers that those never reach the cells that matter. Each
-operator declares its radius. Slicing the valid part and padding the result once is measured 2.4x faster on
-XLA CPU than shifting each operand with zero fill (every fused pad costs a select per element).
+operator declares its radius. The valid part is sliced and the result padded once, rather than each operand
+shifted with zero fill: on XLA CPU every fused pad costs a select per element (docs/design-decisions.md, "Static
+windows of once-padded arrays; fusion boundaries chosen, not hoped for").
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def face_divergence(flux: Float[Array, "..."], axis: int) -> Float[Array, "..."]
 
 def component_sum(v: Float[Array, " d ..."]) -> Float[Array, "..."]:
     """v[0] + v[1] + ... over the leading (vector component) axis, unrolled: XLA on CPU turns a reduce over
-    this short axis into a library fusion measured 5-10x slower than the plain sum in a loop fusion."""
+    this short axis into a library fusion, several times slower than the plain sum in a loop fusion."""
     out = v[0]
     for k in range(1, v.shape[0]):
         out = out + v[k]

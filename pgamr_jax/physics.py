@@ -72,10 +72,11 @@ def hyperviscosity(params: Params, rho, c, dt, h):
     """nu = c_4 rho min(c^2 dt h^2, h^4 / dt) along an axis of cell length h: the fourth-order viscosity
     -d/dx(nu d^3u/dx^3) damps a mode by c_4 min(sigma, 1)^2 (2 - 2 cos kh)^2 per step (sigma = c dt / h). Its
     work goes into the energy, so total energy is kept. The remesh's mass transport at small displacements
-    couples with the centred pressure gradient into growing acoustic modes 2-3 cells long, at a rate per step
-    that grows like sigma^1.7-2: a damping of the same order in dt removes them and vanishes as dt -> 0 (its
+    couples with the centred pressure gradient into growing acoustic modes a few cells long, at a rate per step
+    that grows about like sigma^2: a damping of the same order in dt removes them and vanishes as dt -> 0 (its
     error is O(dt h^2), third order at fixed CFL). Capped at sigma = 1 so that axes whose cells the acoustic
-    limit does not bound stay stable."""
+    limit does not bound stay stable. The stability map is in docs/design-decisions.md, "An acoustic
+    hyperviscosity against the slow-flow instability of remeshing"."""
     return params.c_4 * rho * jnp.minimum(c**2 * dt * h**2, h**4 / dt)
 
 

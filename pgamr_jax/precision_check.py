@@ -2,11 +2,10 @@
 
 The particles carry the total energy E, and the internal energy is E minus the kinetic energy, so every rounding
 of E moves rho e by eps E / (rho e) relative. With rho e / E = 3e-6 (cold Noh's inflow) that is 4 % per rounding
-in float32 (eps = 1.2e-7). Measured in float32: after 15 steps of `noh_polar` rho e varied by 20-40 % around
-each ring of the inflow (warm Noh, p0 = 1e-3: 1 %), and the run stopped at step 16 with p < 0 (17 since the
-volume-defect correction); `noh_radial` stopped at step 582 (233 since); the Cartesian quarter domain happened to
-finish (relative L1 0.0092 against 0.0086 in float64). Warm Noh (`noh_paper`, rho e / E = 3e-3) runs in float32
-to relative L1 0.0041.
+in float32 (eps = 1.2e-7). In float32 the rounding noise in rho e grows around the inflow rings of cold Noh
+until the polar and radial runs stop with p < 0 long before t_end (the Cartesian quarter domain happened to
+finish), while warm Noh (`noh_paper`, rho e / E = 3e-3) runs; the runs are recorded in docs/design-decisions.md,
+"float32 and cold gas: warn, do not patch".
 
 A run whose initial state is that unresolved is warned about before it starts, and if it goes unphysical its
 failure message says so: the cure is float64, not a smaller step.

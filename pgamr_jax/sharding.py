@@ -15,7 +15,7 @@ on its slab, inside `jax.shard_map`:
 
 Outside the step the state is an ordinary global array sharded along axis 0 (`NamedSharding`), so the driver's
 loop, guard and outputs are the same code as on one device. Sums are added in another order than on one device,
-so results agree to round-off (measured below 1e-12 in float64, tested), not bit for bit.
+so results agree to round-off (tested to 1e-12 relative in float64), not bit for bit.
 
 Two levels (`ShardedTwoLevel`): the fine level is cut as above and the coarse level is replicated, every device
 taking the coarse step (1/64 of the fine level's cell updates in the paper's run). Each slab prolongs the coarse

@@ -249,11 +249,11 @@ class LevelSolver(eqx.Module):
         remeshed state of stage `last` and the displacement diagnostics.
 
         Unrolled, or with `loop_stages` as one `lax.scan` over the stages, so that the update, repair, remesh and
-        rates are compiled once: the paper's two-level step compiled in 18.5 s unrolled and 12.7-14.5 s looped (2
-        CPU cores) at the same step time (121 against 122 ms). On one polar level (200 rings, `mp4_positive_polar`)
-        the loop ran 17-35 % slower (the carried stage rates and the `cond`s cut fusions) for 2 s less compile,
-        and plain M'4 at 512^2 25-35 % slower: one-level runs stay unrolled. Zero tableau entries add exact
-        zeros: both give the same results.
+        rates are compiled once. The loop shortens the compile of a two-level step, which holds two levels' stages,
+        at the same step time; on one level the compile it saves is small and it costs steady time (the carried
+        stage rates and the `cond`s cut fusions), so one-level runs stay unrolled (docs/design-decisions.md, "The
+        stages as one loop for the positive remeshers"). Zero tableau entries add exact zeros: both give the same
+        results.
         """
         hyper = self.hyperviscous_rates(params, fields0, y0, dt)
         if not self.loop_stages:

@@ -1,13 +1,10 @@
 """Compiler options for the time loop of a run, per backend.
 
 On CPU the run's program is compiled with XLA's elemental fusion emitters instead of its newer MLIR fusion
-emitters (`xla_cpu_use_fusion_emitters = False`). LLVM's optimisation of the emitted kernels is most of a cold
-compile (the paper's two-level step: 2.2 s of HLO passes, then about 9 s of LLVM codegen on 2 cores), and the
-elemental emitters hand it less to optimise. `pgamr bench --quick --no-peers` with each setting
-(2 CPU cores, jax 0.10.2, one after the other): the sum of the 18 compile times 72.5 s -> 63.2 s, the sum of the
-steady times 13.6 s -> 12.3 s (no case more than noise slower), the matrix 190 s -> 166 s; the two-level Noh
-program 11.3-14.7 s -> 9.2-12.4 s of compile. One-level polar Noh compiles 1-2 s slower (7.6-8.3 s -> 9.3-9.5 s).
-Final states agree with the default emitters' to round-off (1e-12 after 30 two-level Noh steps).
+emitters (`xla_cpu_use_fusion_emitters = False`). Most of a cold compile is LLVM optimising the emitted kernels,
+and the elemental emitters hand it less to optimise: the run's programs compile faster, run no slower and give
+the same final states to round-off (one-level polar Noh is the exception that compiles a little slower). The
+comparison is in docs/design-decisions.md, "The run's loop compiled with XLA's elemental emitters on CPU".
 
 Only the run's loop (`driver.simulate`, and `bench.profile`, which times that program) takes the options: it is
 the program whose compile a user waits for.

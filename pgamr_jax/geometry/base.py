@@ -140,7 +140,8 @@ class AbstractGeometry(eqx.Module):
 
     limiter_splits_by_flux: ClassVar[bool] = False
     """Whether a positive remesh on this grid splits its limiter between the axes by their fluxes
-    (`runner.remesher_for`); the equal split measured better on Cartesian Noh."""
+    (`runner.remesher_for`); Cartesian grids keep the equal split, which gave the smaller Noh error there
+    (docs/design-decisions.md, "Positivity-preserving remesh by flux correction")."""
 
     @property
     def corrects_volume_defect(self) -> bool:

@@ -203,9 +203,10 @@ class Polar(AbstractGeometry):
         """Pole filter of the sources (radial and angular components for vectors).
 
         Without it the angular acoustic modes of the first rings, whose arcs are 20 times shorter than dr at
-        dtheta = 6 degrees, violate their CFL limit at the paper's dt and grow from round-off (measured: the
-        first ring's pressure jumps to 186 at the fourth step of cold Noh). Modes 0 and 1 are always kept, so a
-        ring's net force and energy source are unchanged (conservative), and symmetric flow is not altered.
+        dtheta = 6 degrees, violate their CFL limit at the paper's dt and grow from round-off within a few steps
+        of cold Noh (docs/design-decisions.md, "The pole filter near the polar origin"). Modes 0 and 1 are always
+        kept, so a ring's net force and energy source are unchanged (conservative), and symmetric flow is not
+        altered.
         """
         lowpass = self._lowpass(ghost)
         if lowpass is None:
