@@ -3,8 +3,8 @@
 A case is plain data (JSON-able), so that the suite can hand it to a fresh process. Resolutions follow each
 preset's own ratio of time step to cell size (a fixed-dt preset keeps dt / h; a cfl preset keeps its cfl), so
 the error of every point belongs to the same scheme; t_end is never changed, so every error is the error of the
-problem as defined. `--quick` keeps the smallest resolutions of every curve (under 5 minutes on 2 CPU cores);
-the full matrix drops what would not fit 30 minutes there (see `FULL_CUTS`).
+problem as defined. `--quick` keeps the smallest resolutions of every curve (sized for 5 minutes on 2 CPU cores);
+the full matrix drops what would not fit 30 minutes there (see `FULL_CUTS`; README gives the suite's times).
 """
 
 from __future__ import annotations
@@ -150,7 +150,8 @@ def noh_polar(quick: bool) -> list[Case]:
     ratio 8, R_f = 0.4), and ratio 4 (coarse 1/50 and 1/100: fine 1/200 with R_f = 0.5 and 1/400 with R_f =
     0.4), which is the two-level curve of the chart; the paper's own run (p0 = 1e-3) is timed too. The paper's block at
     fine 1/200 (coarse 1/25) is not run: its zone 2 (28 fine cells = 0.14) leaves the shock at the edge of what
-    the fine level owns (relative L1 0.06, measured)."""
+    the fine level owns, and its error is far above the other runs' (docs/design-decisions.md, "The paper's run:
+    R_f = 0.4")."""
     ns = (50, 100) if quick else (50, 100, 200, 400)
     out = []
     for n in ns:
@@ -185,7 +186,8 @@ def throughput(quick: bool) -> list[Case]:
     """cartesian2d, float64, RK2, plain M'4 (the isentropic vortex, periodic): a fixed number of small steps.
 
     The best of 4 repeats at every size (the same at every size, so the fitted cost exponent is not biased): with
-    the best of 2, 512^2 measured 2.9-3.6 M cell updates/s in four full runs on the shared machine."""
+    fewer repeats the throughput of the large sizes scattered from one full run to the next on a shared machine
+    (docs/design-decisions.md, "Benchmark repeats: the best of several, the same count at every size")."""
     ns = (128, 512) if quick else (128, 256, 512, 1024, 2048)
     out = []
     for x64 in (True, False):

@@ -1,4 +1,4 @@
-"""Peer codes on our problems, measured like our runs and scored by our exact solutions and metrics.
+"""Peer codes on our problems, timed like our runs and scored by our exact solutions and metrics.
 
 - pyro2 (`pyro-hydro`, python-hydro/pyro2): the `compressible` solver (unsplit CTU, piecewise-linear with its
   default 4th-order limited slopes, HLLC; numpy and numba, whose JIT makes the first run slower: reported as its

@@ -1,7 +1,7 @@
 """Score fields computed by another code exactly as our runs are scored.
 
 The case's preset and overrides define the problem (grid, times, exact solution); the fields are put into our
-State on that grid and measured by `Result.errors`, the one definition of every metric (DESIGN.md section 4).
+State on that grid and scored by `Result.errors`, the one definition of every metric (DESIGN.md section 4).
 """
 
 from __future__ import annotations

@@ -74,7 +74,7 @@ def _pgamr(case: Case) -> dict:
 
 
 def run_case(case: Case) -> dict:
-    """The record of one case: the case, where it ran, and what it measured."""
+    """The record of one case: the case, where it ran, and its run's times, errors and peak memory."""
     load0 = os.getloadavg()[0]
     if case.code == "pgamr":
         measured = _pgamr(case)
