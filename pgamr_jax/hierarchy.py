@@ -41,6 +41,7 @@ from .limiting import admissible_fraction
 from .physics import Params
 from .state import State
 from .step import LevelSolver, StepInfo
+from .stepper import AbstractStepper
 
 TRANSFER_KERNEL = MPrime4()
 """Prolongation (interpolation of coarse values at fine centres) and restriction (remeshing of fine particles onto
@@ -131,7 +132,7 @@ class Levels(eqx.Module):
     fine: State
 
 
-class TwoLevel(eqx.Module):
+class TwoLevel(AbstractStepper):
     """A coarse LevelSolver everywhere, a fine one on the block, and the static data that couples them."""
 
     coarse: LevelSolver
@@ -232,6 +233,21 @@ class TwoLevel(eqx.Module):
     @property
     def coarse_owned(self) -> Bool[Array, " *coarse"]:
         return ~self.restricted
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        return (self.coarse, self.fine)
+
+    @property
+    def owned(self) -> tuple[np.ndarray, ...]:
+        return (np.asarray(self.coarse_owned), np.asarray(self.fine_owned))
+
+    @property
+    def substeps(self) -> tuple[int, ...]:
+        return (1, self.time_ratio)
+
+    def place(self, levels: Levels) -> Levels:
+        return levels
 
     def initial(self, state_of) -> Levels:
         """Both levels' initial states from `state_of(geometry) -> State`."""

@@ -46,6 +46,7 @@ from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost
 from .physics import Params
 from .state import State
 from .step import LevelSolver, StepInfo
+from .stepper import AbstractStepper
 
 AXIS = SLAB_AXIS
 """Name of the mesh axis along which the grid's logical axis 0 is cut."""
@@ -112,7 +113,7 @@ def _state_spec() -> State:
     return State(P(AXIS), P(None, AXIS), P(AXIS))
 
 
-class ShardedLevel(eqx.Module):
+class ShardedLevel(AbstractStepper):
     """A uniform level whose logical axis 0 is cut into `parts` slabs, one per device of `mesh`; the same
     step / stable_dt interface as `LevelSolver` on global (sharded) states."""
 
@@ -126,6 +127,18 @@ class ShardedLevel(eqx.Module):
     @property
     def geometry(self):
         return self.solver.geometry
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        return self.solver.levels
+
+    @property
+    def owned(self) -> tuple[np.ndarray, ...]:
+        return self.solver.owned
+
+    @property
+    def substeps(self) -> tuple[int, ...]:
+        return self.solver.substeps
 
     @property
     def count(self) -> int:
@@ -177,7 +190,7 @@ def _rows(a, index, count: int, extra: int, axis: int = 0):
     return jax.lax.dynamic_slice_in_dim(jnp.asarray(a), index * count, count + 2 * extra, axis)
 
 
-class ShardedTwoLevel(eqx.Module):
+class ShardedTwoLevel(AbstractStepper):
     """Two levels with the fine level cut into `parts` slabs of axis 0, one per device, and the coarse level
     replicated: every device takes the coarse step (the coarse level has 1 / ratio^(d+1) of the fine level's
     cell updates: 1/64 in the paper's run), so the exchange needs no coarse halo. Prolongation takes the slab's
@@ -194,6 +207,18 @@ class ShardedTwoLevel(eqx.Module):
     def count(self) -> int:
         """Fine rows of axis 0 per slab."""
         return self.two.fine.geometry.shape[0] // self.parts
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        return self.two.levels
+
+    @property
+    def owned(self) -> tuple[np.ndarray, ...]:
+        return self.two.owned
+
+    @property
+    def substeps(self) -> tuple[int, ...]:
+        return self.two.substeps
 
     def _local(self, index) -> TwoLevel:
         """The two levels as slab `index` sees them: its rows of the fine level, of zone 2 and of the prolongation."""

@@ -27,6 +27,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from . import operators, volume_defect
@@ -36,6 +37,7 @@ from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity
 from .remesh import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum
 from .rk import ButcherTableau
 from .state import State
+from .stepper import AbstractStepper
 
 MAX_DISPLACEMENT_CELLS = 1
 """A particle may move less than one cell per step: the fixed gather stencil relies on it."""
@@ -57,7 +59,7 @@ class StepInfo(eqx.Module):
     min_jacobian: Float[Array, ""]
 
 
-class LevelSolver(eqx.Module):
+class LevelSolver(AbstractStepper):
     """Everything static about one level: geometry, boundaries, kernel, time scheme; derived ghost width."""
 
     geometry: AbstractGeometry
@@ -107,6 +109,23 @@ class LevelSolver(eqx.Module):
                 radii.append(max(used, default=0) + remesh_reach + self.operator_radius + self.reach)
         used = [r for r, b in zip(radii, self.scheme.b, strict=True) if b != 0.0]
         return max(used) + remesh_reach
+
+    # -- the stepper's description of its one level ----------------------------------------------------------
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        return (self,)
+
+    @property
+    def owned(self) -> tuple[np.ndarray, ...]:
+        return (np.ones(self.geometry.shape, bool),)
+
+    @property
+    def substeps(self) -> tuple[int, ...]:
+        return (1,)
+
+    def place(self, state: State) -> State:
+        return state
 
     # -- the pieces of a step ------------------------------------------------------------------------------
 

@@ -1,0 +1,50 @@
+"""What the time loop drives: one interface for a level, the two-level hierarchy and their decomposed forms.
+
+The loop (`driver`), the differentiable rollout (`gradients`), the run report and the calibration only ever ask a
+stepper to step, to give its stable dt, and to describe its levels (solvers coarse first, the cells each owns in
+the composite solution, the steps each takes per step of the run) and to lay a state out on its devices. Each
+stepper says this about itself, so nothing outside it tells the kinds apart.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import TYPE_CHECKING, Any
+
+import equinox as eqx
+import numpy as np
+
+if TYPE_CHECKING:
+    from .physics import Params
+    from .step import LevelSolver, StepInfo
+
+
+class AbstractStepper(eqx.Module):
+    """One step of the whole run and the static description of its levels."""
+
+    @abc.abstractmethod
+    def step(self, params: Params, state: Any, t, dt) -> tuple[Any, StepInfo]:
+        """The state after one step of size dt from time t, and what the guard reads of the step."""
+
+    @abc.abstractmethod
+    def stable_dt(self, params: Params, state: Any):
+        """The acoustic (CFL 1) time step of the state; the loop multiplies it by the CFL number."""
+
+    @property
+    @abc.abstractmethod
+    def levels(self) -> tuple[LevelSolver, ...]:
+        """The level solvers of the whole grid, coarse first (a decomposed level's undecomposed solver)."""
+
+    @property
+    @abc.abstractmethod
+    def owned(self) -> tuple[np.ndarray, ...]:
+        """Per level, the cells that belong to the composite solution."""
+
+    @property
+    @abc.abstractmethod
+    def substeps(self) -> tuple[int, ...]:
+        """Per level, the steps it takes per step of the run."""
+
+    @abc.abstractmethod
+    def place(self, state: Any) -> Any:
+        """The state laid out on the stepper's devices (as it is, on one device)."""
