@@ -12,6 +12,7 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .. import operators
@@ -70,6 +71,12 @@ class AbstractGeometry(eqx.Module):
     @abc.abstractmethod
     def centres(self, ghost: int) -> Float[Array, " d *padded"]:
         """Physical cell-centre coordinates on the grid padded with `ghost` layers (Cartesian components)."""
+
+    @abc.abstractmethod
+    def output_nodes(self) -> np.ndarray:
+        """Physical Cartesian coordinates of the whole grid's cell corners, shape `node_shape + (d,)` (numpy,
+        trailing axis = component): the mesh on which viewers (ParaView, VisIt through `xdmf.py`) show the cell
+        data. A 1D grid gives its n + 1 nodes along a line."""
 
     @abc.abstractmethod
     def volumes(self, ghost: int) -> Float[Array, " *padded"]:

@@ -48,6 +48,11 @@ class Cartesian(AbstractGeometry):
         ]
         return rows(self.window, jnp.stack(jnp.meshgrid(*[jnp.asarray(a) for a in axes], indexing="ij")), ghost, 1)
 
+    def output_nodes(self) -> np.ndarray:
+        """The corners lo + i dx (i = 0 .. n per axis) of the whole box."""
+        axes = [np.linspace(l, h, n + 1) for l, h, n in zip(self.lo, self.hi, self.n, strict=True)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
     def volumes(self, ghost: int) -> Float[Array, " *padded"]:
         shape = tuple(n + 2 * ghost for n in self.shape)
         return jnp.full(shape, float(np.prod(self.spacing)))

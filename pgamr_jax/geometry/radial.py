@@ -58,6 +58,10 @@ class Radial(AbstractGeometry):
     def centres(self, ghost: int):
         return jnp.asarray(rows(self.window, self._radii(ghost), ghost))[None]
 
+    def output_nodes(self) -> np.ndarray:
+        """The cell faces r = i dr (i = 0 .. n) along a line, shape (n + 1, 1)."""
+        return (np.arange(self.n + 1) * self.dr)[:, None]
+
     def volumes(self, ghost: int):
         r = np.abs(self._radii(ghost))
         outer, inner = r + 0.5 * self.dr, np.abs(r - 0.5 * self.dr)
