@@ -17,6 +17,11 @@ File contract (one snapshot per file):
   - one dataset per cell-centre coordinate, of the cell shape: ``x`` (cartesian1d); ``x``, ``y``
     (cartesian2d); ``x``, ``y``, ``r``, ``theta`` (polar2d); ``r`` (radial1d).
 
+Where a level carries node coordinates (``LevelData.nodes``, from the geometry), its subgroup ``mesh``
+holds the cell corners for viewers (``points``, node_shape + (3,), and in 1D ``lines``; see ``xdmf.py``), and
+the file gets an XDMF companion ``<name>.xdmf`` (a run's snapshots also ``snapshots.xdmf``) that ParaView and
+VisIt open.
+
 Writes are atomic: the file is written to ``<path>.tmp-<pid>`` in the same directory and then
 ``os.replace``-d onto ``path``, so a crash never leaves a truncated file nor corrupts an existing
 one. Arrays larger than :data:`GZIP_MIN_SIZE` elements are gzip-compressed; smaller ones are not, to
@@ -31,6 +36,8 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
+from . import xdmf
 
 __all__ = [
     "FIELD_NAMES",
@@ -76,6 +83,7 @@ class LevelData:
     owned: np.ndarray  # bool
     coords: dict[str, np.ndarray]
     conserved: dict[str, np.ndarray] | None = None  # the solver's own state (rho, mom, ener), for restarts
+    nodes: np.ndarray | None = None  # cell corners, node_shape + (dim,): the mesh viewers show (xdmf.py)
 
 
 @dataclass(frozen=True)
@@ -111,6 +119,10 @@ def _level_arrays(index: int, level: LevelData) -> dict[str, np.ndarray]:
         if values.shape != shape:
             raise ValueError(f"level{index}: coordinate {name} has shape {values.shape}, rho has {shape}")
         arrays[name] = values
+    if level.nodes is not None:
+        nodes = np.shape(level.nodes)
+        if nodes[:-1] != tuple(n + 1 for n in shape) or nodes[-1:] != u.shape[-1:]:
+            raise ValueError(f"level{index}: nodes have shape {nodes}, expected cell shape + 1 per axis + (dim,)")
     return arrays
 
 
@@ -158,6 +170,10 @@ def write_snapshot(path: str | os.PathLike[str], snap: Snapshot) -> None:
                     sub = group.create_group("conserved")
                     for name, values in level.conserved.items():
                         _dataset(sub, name, np.asarray(values))
+                if level.nodes is not None:
+                    sub = group.create_group("mesh")
+                    for name, values in xdmf.mesh_arrays(level.nodes).items():
+                        _dataset(sub, name, values)
         _fsync_path(tmp)
         os.replace(tmp, path)
     except BaseException:
@@ -167,6 +183,7 @@ def write_snapshot(path: str | os.PathLike[str], snap: Snapshot) -> None:
             pass
         raise
     _fsync_path(path.parent, directory=True)
+    xdmf.describe(path)
 
 
 def _as_str(value: object) -> str:
@@ -193,7 +210,9 @@ def _read_level(path: Path, name: str, group: h5py.Group) -> LevelData:
     coords = {c: group[c][()] for c in (*required, *(k for k in extra if k not in required))}
     sub = group.get("conserved")
     conserved = {k: v[()] for k, v in sub.items()} if isinstance(sub, h5py.Group) else None
-    return LevelData(geometry=geometry, coords=coords, conserved=conserved, **data)
+    mesh = group.get("mesh")
+    nodes = mesh["points"][..., : data["u"].shape[-1]] if isinstance(mesh, h5py.Group) else None
+    return LevelData(geometry=geometry, coords=coords, conserved=conserved, nodes=nodes, **data)
 
 
 def read_snapshot(path: str | os.PathLike[str]) -> Snapshot:

@@ -337,6 +337,7 @@ class Result:
             owned=p.owned[k],
             coords=coords,
             conserved={"rho": np.asarray(s.rho), "mom": np.asarray(s.mom), "ener": np.asarray(s.ener)},
+            nodes=geo.output_nodes(),
         )
 
     def fields(self, level: int = 0) -> dict[str, np.ndarray]:
