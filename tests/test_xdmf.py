@@ -1,4 +1,5 @@
-"""The XDMF companions of the HDF5 output, read back with VTK's own XDMF reader (what ParaView uses).
+"""The XDMF companions of the HDF5 output, read back with VTK's own XDMF reader (what ParaView uses), and the
+yt loader.
 
 Why: users open results in ParaView or VisIt and analyse them with yt, so what those readers see must be the
 solver's arrays on the right mesh: every cell array and every node coordinate of each level is compared with
@@ -196,3 +197,29 @@ def test_output_nodes_bound_the_cells(geo, shape):
     else:
         np.testing.assert_allclose(0.5 * (nodes[1:] + nodes[:-1]), centres, rtol=1e-14)
         assert nodes[-1, 0] == geo.r_max
+
+
+@pytest.mark.parametrize("which", ["polar_run", "cartesian_run", "line_run"])
+def test_yt_dataset_holds_the_levels(which, request):
+    """`pgamr_jax.yt.load` gives yt one grid per level with the solver's fields, at the run's time, on the
+    geometry's domain; yt's own cell volumes (r dr dtheta on the polar geometry) are the solver's."""
+    yt = pytest.importorskip("yt")
+    from pgamr_jax import yt as pgamr_yt
+
+    result, out = request.getfixturevalue(which)
+    ds = pgamr_yt.load(out / "final.h5")
+    levels = result.level_data()
+    assert ds.geometry == ("polar" if which == "polar_run" else "cartesian")
+    assert float(ds.current_time) == result.time
+    grids = sorted(ds.index.grids, key=lambda g: int(g.Level))
+    assert len(grids) == len(levels)
+    for grid, level in zip(grids, levels, strict=True):
+        shape = level.rho.shape + (1,) * (3 - level.rho.ndim)
+        np.testing.assert_array_equal(grid["stream", "density"].d, level.rho.reshape(shape))
+        np.testing.assert_array_equal(grid["stream", "velocity_x"].d, level.u[..., 0].reshape(shape))
+        np.testing.assert_array_equal(grid["stream", "owned"].d, level.owned.reshape(shape))
+        np.testing.assert_allclose(grid["index", "cell_volume"].d, level.volume.reshape(shape), rtol=1e-13)
+    geo = result.problem.levels[0].geometry
+    hi = [geo.r_max, 2 * np.pi] if which == "polar_run" else list(geo.hi)
+    np.testing.assert_allclose(ds.domain_right_edge.d[: len(hi)], hi, rtol=1e-15)
+    assert isinstance(ds, yt.data_objects.static_output.Dataset)
