@@ -3,10 +3,11 @@
 yt's stream frontend takes the arrays in memory: one Cartesian level is a uniform grid (`yt.load_uniform_grid`),
 two levels an AMR hierarchy (`yt.load_amr_grids`) whose refinement ratio is given per axis (a polar block is
 refined in r only). The polar grid is yt's "polar" geometry with (r, theta) bounds, so yt's own cell volumes are
-the solver's; a radial1d run is yt's "cylindrical" (k = 2) or "spherical" (k = 3) geometry with one cell in the
-other axes. yt wants three axes: the missing ones get one cell on [0, 1] (the polar z, the 2D Cartesian z).
-Where a fine level covers a coarse cell yt uses the fine data (its zone 2 included); the solver's own composite is
-the `owned` field, 1 where the cell belongs to it.
+the solver's; a radial1d run is yt's "polar" (k = 2: (r, theta, z), the cylinder) or "spherical" (k = 3)
+geometry with one cell in the other axes. yt's "cylindrical" geometry is not used: its `dz` is the theta width,
+so its cell volumes come out 2 pi times too large with z on [0, 1]. yt wants three axes: the missing ones get one
+cell on [0, 1] (the polar z, the 2D Cartesian z). Where a fine level covers a coarse cell yt uses the fine data
+(its zone 2 included); the solver's own composite is the `owned` field, 1 where the cell belongs to it.
 
 Fields (code units, the solver is dimensionless): `density`, `pressure`, `specific_thermal_energy`, `volume`
 (the solver's cell volume), `owned`, and the Cartesian velocity `velocity_x`, `velocity_y` (radial1d:
@@ -61,14 +62,14 @@ def _layout(snap: io.Snapshot) -> tuple[str, np.ndarray, list[np.ndarray]]:
             r_max = float(nodes[..., 0].max())
             axes = {
                 1: [[0.0, r_max], [0.0, 1.0], [0.0, 1.0]],
-                2: [[0.0, r_max], [0.0, 1.0], [0.0, 2 * math.pi]],
+                2: [[0.0, r_max], [0.0, 2 * math.pi], [0.0, 1.0]],
                 3: [[0.0, r_max], [0.0, math.pi], [0.0, 2 * math.pi]],
             }[_symmetry(snap)]
         else:
             raise io.SnapshotError(f"geometry {geometry!r} has no yt layout")
         bounds.append(np.asarray(axes, dtype=np.float64))
     if geometry == "radial1d":
-        name = {1: "cartesian", 2: "cylindrical", 3: "spherical"}[_symmetry(snap)]
+        name = {1: "cartesian", 2: "polar", 3: "spherical"}[_symmetry(snap)]
     else:
         name = "polar" if geometry == "polar2d" else "cartesian"
     return name, bounds[0], bounds

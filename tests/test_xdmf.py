@@ -223,3 +223,36 @@ def test_yt_dataset_holds_the_levels(which, request):
     hi = [geo.r_max, 2 * np.pi] if which == "polar_run" else list(geo.hi)
     np.testing.assert_allclose(ds.domain_right_edge.d[: len(hi)], hi, rtol=1e-15)
     assert isinstance(ds, yt.data_objects.static_output.Dataset)
+
+
+@pytest.mark.parametrize("k, geometry", [(2, "polar"), (3, "spherical")])
+def test_yt_radial_is_its_curvilinear_geometry(k, geometry, tmp_path):
+    """A radial1d snapshot is yt's polar (k = 2, the cylinder) or spherical (k = 3) geometry with one cell in the
+    other axes, so yt's cell volumes are the solver's shells (pi (r2^2 - r1^2), 4 pi (r2^3 - r1^3) / 3)."""
+    pytest.importorskip("yt")
+    from pgamr_jax import yt as pgamr_yt
+
+    geo = Radial(6, 1.5, k)
+    r = np.asarray(geo.centres(0))[0]
+    level = snapio.LevelData(
+        "radial1d",
+        1 + r,
+        2 + r,
+        3 + r,
+        -r[:, None],
+        np.asarray(geo.volumes(0)),
+        r < 1,
+        {"r": r},
+        None,
+        geo.output_nodes(),
+    )
+    path = tmp_path / "final.h5"
+    snapio.write_snapshot(
+        path, snapio.Snapshot(0.25, 3, "noh", 1.4, f"[grid]\ngeometry = 'radial1d'\nk = {k}\n", (level,))
+    )
+    ds = pgamr_yt.load(path)
+    assert ds.geometry == geometry
+    (grid,) = ds.index.grids
+    np.testing.assert_array_equal(grid["stream", "density"].d[:, 0, 0], 1 + r)
+    np.testing.assert_array_equal(grid["stream", "velocity_r"].d[:, 0, 0], -r)
+    np.testing.assert_allclose(grid["index", "cell_volume"].d[:, 0, 0], level.volume, rtol=1e-13)
