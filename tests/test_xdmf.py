@@ -13,16 +13,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import vtk
+import yt
+from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
 
 from pgamr_jax import io as snapio
 from pgamr_jax import load_config, runner, xdmf
 from pgamr_jax.geometry.cartesian import Cartesian
 from pgamr_jax.geometry.polar import Polar
 from pgamr_jax.geometry.radial import Radial
-
-vtk = pytest.importorskip("vtk")
-from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
-from vtkmodules.vtkIOXdmf2 import vtkXdmfReader  # noqa: E402
 
 EVERY = 0.004
 """Snapshot interval of the runs below: two snapshots before t_end."""
@@ -203,7 +203,6 @@ def test_output_nodes_bound_the_cells(geo, shape):
 def test_yt_dataset_holds_the_levels(which, request):
     """`pgamr_jax.yt.load` gives yt one grid per level with the solver's fields, at the run's time, on the
     geometry's domain; yt's own cell volumes (r dr dtheta on the polar geometry) are the solver's."""
-    yt = pytest.importorskip("yt")
     from pgamr_jax import yt as pgamr_yt
 
     result, out = request.getfixturevalue(which)
@@ -229,7 +228,6 @@ def test_yt_dataset_holds_the_levels(which, request):
 def test_yt_radial_is_its_curvilinear_geometry(k, geometry, tmp_path):
     """A radial1d snapshot is yt's polar (k = 2, the cylinder) or spherical (k = 3) geometry with one cell in the
     other axes, so yt's cell volumes are the solver's shells (pi (r2^2 - r1^2), 4 pi (r2^3 - r1^3) / 3)."""
-    pytest.importorskip("yt")
     from pgamr_jax import yt as pgamr_yt
 
     geo = Radial(6, 1.5, k)
