@@ -4,6 +4,7 @@ The suite itself is measured, not tested; these check what its figures are compu
 """
 
 import contextlib
+import dataclasses
 import io
 import math
 
@@ -68,3 +69,38 @@ def test_bench_bad_problem_is_one_line_exit_2():
     assert exc.value.code == 2
     lines = err.getvalue().strip().splitlines()
     assert len(lines) == 1 and "nosuchproblem" in lines[0]
+
+
+SOD_64 = Case("sod", "astronomix", "RK2 minmod HLLC f64", 64, "sod", ("grid.n=[64]",), repeats=0)
+"""Sod at 64 cells to its own t_end = 0.2: a few dozen steps, so the test's time is the compile."""
+
+
+def test_astronomix_on_sod_is_scored_by_our_exact_solution():
+    """astronomix's finite-volume scheme (asked for by name: its default is finite-difference WENO) on Sod at 64
+    cells, scored by our exact solution. A second-order limited scheme smears the contact and the shock over a few
+    cells each, so its L1 of density is about the two density jumps (0.16 and 0.14) times three cells out of 64,
+    about 0.014; the bounds hold this configuration's figure with a fifth to spare above and a third below (the
+    figure is in the bench's design notes). Below the range would mean the fields scored were not the run's (the
+    exact solution scores 0); above it, more smearing or overshoot than a limited second-order scheme has."""
+    pytest.importorskip("astronomix")
+    from pgamr_jax.bench import peers
+
+    record = peers.run(SOD_64)
+    assert record["status"] == "ok" and record["t_end"] == pytest.approx(0.2, abs=1e-12)
+    assert record["notes"].startswith("finite volume, RK2 (SSP), piecewise linear, minmod, HLLC")
+    assert record["cells"] == 64 and 50 <= record["steps"] <= 90  # 0.2 / (0.4 h / s) with Sod's fastest speed s ~ 2
+    assert 0.008 < record["errors"]["l1_rho"] < 0.0135
+
+
+def test_astronomix_finite_volume_is_jf1uids_continued():
+    """The same configuration gives the same fields to round-off in both codes (astronomix continues jf1uids), so
+    their bench rows differ only in time."""
+    pytest.importorskip("astronomix")
+    pytest.importorskip("jf1uids")
+    from pgamr_jax.bench import peers
+
+    a = peers.run(SOD_64)
+    j = peers.run(dataclasses.replace(SOD_64, code="jf1uids"))
+    assert a["steps"] == j["steps"]
+    for key in ("l1_rho", "l1_u", "l1_p"):
+        assert a["errors"][key] == pytest.approx(j["errors"][key], rel=1e-10)

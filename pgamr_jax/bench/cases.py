@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 
-PROBLEMS = ("sod", "noh_cartesian", "noh_polar", "noh_radial", "isentropic_vortex", "throughput")
+PROBLEMS = ("sod", "noh_cartesian", "noh_polar", "noh_radial", "sedov_spherical", "isentropic_vortex", "throughput")
 """Problems in the order they run and are reported."""
 
 CHARTS = {
     "sod": ("sod",),
     "noh_2d": ("noh_cartesian", "noh_polar"),
     "noh_radial": ("noh_radial",),
+    "sedov_spherical": ("sedov_spherical",),
     "isentropic_vortex": ("isentropic_vortex",),
 }
 """Error-against-time charts: 2D Noh gathers our Cartesian and polar runs (the same problem, exact solution and
@@ -28,6 +29,7 @@ ERROR_KEY = {
     "noh_cartesian": "rel_l1_rho",
     "noh_polar": "rel_l1_rho",
     "noh_radial": "rel_l1_rho",
+    "sedov_spherical": "l1_rho",
     "isentropic_vortex": "l1_rho",
     "noh_2d": "rel_l1_rho",
 }
@@ -41,6 +43,8 @@ FULL_CUTS = (
     " half a minute to four minutes; our compile is timed apart from that run's steady time",
     "noh_polar two-level with the paper's block at fine 1/200: zone 2 leaves the shock at the owned edge",
     "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
+    "sedov_spherical N = 800: the hot first cell's sound speed sets dt, so the steps grow faster than N (about 7400"
+    " of ours at N = 200, 3.6x that per doubling)",
 )
 """What the full matrix leaves out so that it fits 30 minutes on 2 shared CPU cores (README says so too)."""
 
@@ -55,7 +59,7 @@ class Case:
 
     problem: str
     code: str
-    """"pgamr", "pyro" or "jf1uids"."""
+    """"pgamr" or a peer: "pyro", "jf1uids", "astronomix"."""
     config: str
     """Configuration label: one chart line per (code, config)."""
     n: int
@@ -102,8 +106,9 @@ def sod(quick: bool) -> list[Case]:
         out.append(Case("sod", "pgamr", "rk2 mp4_limited f64", n, "sod", over, True, repeats=3))
     for n in (100, 200) if quick else (100, 200, 400, 800):
         out.append(Case("sod", "pyro", "CTU HLLC", n, "sod", (f"grid.n=[{n}]",), repeats=1 if n <= 200 else 0))
-    for n in ns[:3] if quick else ns:
-        out.append(Case("sod", "jf1uids", "RK2 minmod HLLC f64", n, "sod", (f"grid.n=[{n}]",), repeats=3))
+    for code in ("jf1uids", "astronomix"):
+        for n in ns[:3] if quick else ns:
+            out.append(Case("sod", code, "RK2 minmod HLLC f64", n, "sod", (f"grid.n=[{n}]",), repeats=3))
     return out
 
 
@@ -137,11 +142,12 @@ def noh_cartesian(quick: bool) -> list[Case]:
         out.append(
             Case("noh_cartesian", "pyro", "CTU HLLC", n, "noh_cartesian", over, repeats=0 if quick or n > 100 else 1)
         )
-        for label, box in (("open edges", 1.0), ("box 1.6", 1.6)):
-            if quick and box == 1.0 and n > 50:
-                continue
-            cfg = f"RK2 minmod HLLC f64, {label}"
-            out.append(Case("noh_cartesian", "jf1uids", cfg, n, "noh_cartesian", over, repeats=reps(n), box=box))
+        for code in ("jf1uids", "astronomix"):
+            for label, box in (("open edges", 1.0), ("box 1.6", 1.6)):
+                if quick and box == 1.0 and n > 50:
+                    continue
+                cfg = f"RK2 minmod HLLC f64, {label}"
+                out.append(Case("noh_cartesian", code, cfg, n, "noh_cartesian", over, repeats=reps(n), box=box))
     return out
 
 
@@ -172,6 +178,23 @@ def noh_radial(quick: bool) -> list[Case]:
         Case("noh_radial", "pgamr", "rk2 f64", n, "noh_radial", (f"grid.n=[{n}]", f"time.dt={0.2 / n!r}"), repeats=2)
         for n in ns
     ]
+
+
+def sedov_spherical(quick: bool) -> list[Case]:
+    """The spherical blast (radial1d, k = 3, the preset's cfl 0.4 and limited kernel) and astronomix's 1D spherical
+    finite-volume scheme on the same cells; jf1uids is not run (astronomix is its continuation)."""
+    ns = (100, 200) if quick else (100, 200, 400)
+    out = []
+    for n in ns:
+        over = (f"grid.n=[{n}]",)
+        reps = 2 if n <= 100 else (0 if quick or n > 200 else 1)
+        out.append(
+            Case("sedov_spherical", "pgamr", "rk2 mp4_limited_mapped f64", n, "sedov_spherical", over, repeats=reps)
+        )
+        out.append(
+            Case("sedov_spherical", "astronomix", "MUSCL-Hancock minmod HLL f64", n, "sedov_spherical", over, repeats=2)
+        )
+    return out
 
 
 def isentropic_vortex(quick: bool) -> list[Case]:
@@ -205,6 +228,7 @@ def matrix(quick: bool, only: tuple[str, ...] = (), peers: bool = True) -> list[
         "noh_cartesian": noh_cartesian,
         "noh_polar": noh_polar,
         "noh_radial": noh_radial,
+        "sedov_spherical": sedov_spherical,
         "isentropic_vortex": isentropic_vortex,
         "throughput": throughput,
     }

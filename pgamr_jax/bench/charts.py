@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from .cases import CHARTS, ERROR_KEY
 from .pareto import curves
 
-STYLE = {"pgamr": "-", "pyro": "--", "jf1uids": ":"}
+STYLE = {"pgamr": "-", "pyro": "--", "jf1uids": ":", "astronomix": "-."}
 
 
 def pareto_chart(records: list[dict], problem: str, path: Path, title: str = "") -> Path | None:

@@ -6,18 +6,24 @@
   Noh is written here with its public problem API (`Pyro.add_problem`) and a boundary condition registered
   with `pyro.mesh.boundary.define_bc` that fills the ghost cells with the exact time-dependent inflow state, as
   our runs do. x = 0 and y = 0 are its reflecting walls.
-- jf1uids (a differentiable JAX finite-volume code): SSP RK2, minmod-limited linear reconstruction, HLLC, float64,
-  jit-compiled; the first run compiles, the steady time is the best later run. It has no prescribed-inflow
-  boundary, so on Noh its outer boundaries are open (zero gradient): the error that brings in travels inward at
-  the inflow speed, 0.6 by t = 0.6, and so reaches the scored region r < 0.8; the record says so.
+- jf1uids (a differentiable JAX finite-volume code) and astronomix, its continuation (the same configuration API;
+  its default scheme is now finite-difference WENO, so the finite-volume one is asked for by name): SSP RK2,
+  minmod-limited linear reconstruction, HLLC, float64, jit-compiled; the first run compiles, the steady time is the
+  best later run. Neither has a time-dependent prescribed-inflow boundary (astronomix's fixed boundary holds a
+  constant state), so on Noh their outer boundaries are open (zero gradient): the error that brings in travels
+  inward at the inflow speed, 0.6 by t = 0.6, and so reaches the scored region r < 0.8; the record says so, and
+  the "box 1.6" runs move the open edges out of its reach. astronomix also runs spherical radial1d problems
+  (Sedov) with its 1D spherical scheme, which forces HLL and MUSCL-Hancock.
 
-Both peers are optional (`pip install -e ".[bench]"`); a peer that is not installed is skipped by the suite.
+The peers are optional (`pip install -e ".[bench]"`); a peer that is not installed is skipped by the suite.
 Errors come from `reference.errors_of_fields`: the same exact solution and metrics as our own runs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
+import importlib.metadata
 import importlib.util
 import os
 import tempfile
@@ -28,8 +34,11 @@ import numpy as np
 from .cases import Case
 from .reference import errors_of_fields, grid_of
 
-AVAILABLE = {"pyro": "pyro", "jf1uids": "jf1uids"}
+AVAILABLE = {"pyro": "pyro", "jf1uids": "jf1uids", "astronomix": "astronomix"}
 """Peer code -> module that must import."""
+
+JAX_FV = ("jf1uids", "astronomix")
+"""The JAX finite-volume peers: astronomix is jf1uids continued, with the same configuration API."""
 
 PYRO_SOD_ROWS = 4
 """Rows of pyro's Sod strip (its 4 ghost cells need no more)."""
@@ -42,8 +51,8 @@ def installed(code: str) -> bool:
 def run(case: Case) -> dict:
     if case.code == "pyro":
         return _pyro(case)
-    if case.code == "jf1uids":
-        return _jf1uids(case)
+    if case.code in JAX_FV:
+        return _jax_fv(case)
     raise ValueError(f"unknown peer code {case.code!r}")
 
 
@@ -216,24 +225,34 @@ def _pyro(case: Case) -> dict:
     }
 
 
-# -- jf1uids ------------------------------------------------------------------------------------------------------
+# -- jf1uids and astronomix ---------------------------------------------------------------------------------------
 
 
-def _jf1uids_setup(case: Case, cfg):
+def _initial_primitives(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The problem's state at t = 0 as primitives: its exact solution where it has one at t = 0 (Sod, Noh), else
+    the primitives of its initial state (Sedov: the energy deposited in the first cell, as our runs start)."""
+    geo, scene, params = problem.geometry, problem.scene, problem.params
+    exact = scene.exact(geo, 0.0, problem.cfg.physics.gamma)
+    if exact is not None:
+        return tuple(np.asarray(a) for a in exact)
+    state = scene.initial(geo, params)
+    return np.asarray(state.rho), np.asarray(state.velocity()), np.asarray(state.pressure(params))
+
+
+def _jax_fv_setup(case: Case, cfg):
+    """The jf1uids or astronomix (`case.code`) state, configuration, parameters and registry of the case's problem,
+    in the configuration both codes share: finite volume, SSP RK2, minmod, HLLC, float64; on a spherical radial1d
+    grid (astronomix only) the code's own spherical scheme (it forces HLL and MUSCL-Hancock there)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
-    import jf1uids as jf
-    from jf1uids.option_classes.simulation_config import (
-        DOUBLE_PRECISION,
-        RK2_SSP,
-        BoundarySettings,
-        BoundarySettings1D,
-        SnapshotSettings,
-    )
+
+    jf = importlib.import_module(case.code)
+    opts = importlib.import_module(f"{case.code}.option_classes.simulation_config")
 
     from ..config import load_config
+    from ..geometry.radial import Radial
     from ..runner import build
 
     if case.box != 1.0:  # the same cells on a larger box, so that the open edges are far from the scored region
@@ -242,56 +261,76 @@ def _jf1uids_setup(case: Case, cfg):
         cfg = load_config(case.preset, list(case.overrides) + ["precision.x64=true"] + extra)
     problem = build(cfg)
     geo = problem.geometry
-    x = np.asarray(geo.centres(0))
-    rho0, u0, p0 = (np.asarray(a) for a in problem.scene.exact(geo, 0.0, cfg.physics.gamma))
+    rho0, u0, p0 = _initial_primitives(problem)
     dim = geo.ndim
-    if dim == 1:
-        bounds = BoundarySettings1D(jf.OPEN_BOUNDARY, jf.OPEN_BOUNDARY)
+    spherical = isinstance(geo, Radial)
+    if spherical and (geo.k != 3 or case.code != "astronomix"):
+        raise ValueError(f"{case.id}: {case.code} has no radial1d scheme with k = {geo.k}")
+    extra_options = {}
+    if case.code == "astronomix":  # its default is the finite-difference (WENO) scheme and a GPU-chosen backend
+        extra_options = {"solver_mode": opts.FINITE_VOLUME, "backend": opts.NATIVE_JAX}
+    if spherical:
+        bounds = opts.BoundarySettings1D(jf.REFLECTIVE_BOUNDARY, jf.OPEN_BOUNDARY)
+        extra_options["geometry"] = opts.SPHERICAL
+        box = float(geo.r_max)
+    elif dim == 1:
+        bounds = opts.BoundarySettings1D(jf.OPEN_BOUNDARY, jf.OPEN_BOUNDARY)
+        box = float(geo.hi[0] - geo.lo[0])
     else:
-        side = BoundarySettings1D(jf.REFLECTIVE_BOUNDARY, jf.OPEN_BOUNDARY)
-        bounds = BoundarySettings(x=side, y=side)
+        side = opts.BoundarySettings1D(jf.REFLECTIVE_BOUNDARY, jf.OPEN_BOUNDARY)
+        bounds = opts.BoundarySettings(x=side, y=side)
+        box = float(geo.hi[0] - geo.lo[0])
     config = jf.SimulationConfig(
-        numerical_precision=DOUBLE_PRECISION,
+        numerical_precision=opts.DOUBLE_PRECISION,
         dimensionality=dim,
-        box_size=float(geo.hi[0] - geo.lo[0]),
+        box_size=box,
         num_cells=geo.shape[0],
         boundary_settings=bounds,
         riemann_solver=jf.HLLC,
         limiter=jf.MINMOD,
-        time_integrator=RK2_SSP,
+        time_integrator=opts.RK2_SSP,
         return_snapshots=True,
         num_snapshots=2,
-        snapshot_settings=SnapshotSettings(return_states=False, return_final_state=True),
+        snapshot_settings=opts.SnapshotSettings(return_states=False, return_final_state=True),
+        **extra_options,
     )
     params = jf.SimulationParams(C_cfl=0.4, gamma=cfg.physics.gamma, t_end=cfg.time.t_end, dt_max=1.0)
     registered = jf.get_registered_variables(config)
     f64 = jnp.float64
-    if dim == 1:
-        state = jf.construct_primitive_state(
-            config,
-            registered,
-            jnp.asarray(rho0, f64),
-            velocity_x=jnp.asarray(u0[0], f64),
-            gas_pressure=jnp.asarray(p0, f64),
-        )
-    else:
-        state = jf.construct_primitive_state(
-            config,
-            registered,
-            jnp.asarray(rho0, f64),
-            velocity_x=jnp.asarray(u0[0], f64),
-            velocity_y=jnp.asarray(u0[1], f64),
-            gas_pressure=jnp.asarray(p0, f64),
-        )
+    velocity = {"velocity_x": jnp.asarray(u0[0], f64)}
+    if dim == 2:
+        velocity["velocity_y"] = jnp.asarray(u0[1], f64)
+    state = jf.construct_primitive_state(
+        config, registered, jnp.asarray(rho0, f64), gas_pressure=jnp.asarray(p0, f64), **velocity
+    )
     config = jf.finalize_config(config, state.shape)
-    return jf, state, config, params, registered, x
+    return jf, state, config, params, registered
 
 
-def _jf1uids(case: Case) -> dict:
+def _jax_fv_notes(case: Case, config, opts) -> str:
+    """What the run used, read back from the finalized configuration (a code may override what was asked)."""
+    integrator = "MUSCL-Hancock" if config.time_integrator == opts.MUSCL else "RK2 (SSP)"
+    solver = "HLLC" if config.riemann_solver == opts.HLLC else "HLL"
+    notes = f"finite volume, {integrator}, piecewise linear, minmod, {solver}, cfl 0.4, float64"
+    if config.geometry == opts.SPHERICAL:
+        notes += "; spherical 1D (the code forces HLL and MUSCL-Hancock there), reflecting r = 0, open r_max"
+    elif case.problem != "sod":
+        notes += "; open outer boundaries (" + (
+            "no prescribed inflow in jf1uids)"
+            if case.code == "jf1uids"
+            else "its fixed boundary holds a constant state, not Noh's time-dependent inflow)"
+        )
+    if case.box != 1.0:
+        notes += f"; run on [0, {case.box}]^d at the same cell size, scored on [0, 1]^d (all cells counted)"
+    return notes
+
+
+def _jax_fv(case: Case) -> dict:
     import jax
 
     cfg = grid_of(case)
-    jf, state, config, params, registered, _ = _jf1uids_setup(case, cfg)
+    jf, state, config, params, registered = _jax_fv_setup(case, cfg)
+    opts = importlib.import_module(f"{case.code}.option_classes.simulation_config")
     tic = time.perf_counter()
     out = jax.block_until_ready(jf.time_integration(state, config, params, registered))
     first = time.perf_counter() - tic
@@ -316,11 +355,6 @@ def _jf1uids(case: Case) -> dict:
         rho, p, u = rho[keep], p[keep], u[(slice(None),) + keep]
     wall = min(walls) if walls else first
     t_end = float(np.asarray(out.time_points)[-1]) if out.time_points is not None else cfg.time.t_end
-    notes = "RK2 (SSP), piecewise linear, minmod, HLLC, cfl 0.4, float64"
-    if case.problem != "sod":
-        notes += "; open outer boundaries (no prescribed inflow in jf1uids)"
-    if case.box != 1.0:
-        notes += f"; run on [0, {case.box}]^d at the same cell size, scored on [0, 1]^d (all cells counted)"
     return {
         "wall_s": wall,
         "wall_first_s": first,
@@ -339,5 +373,6 @@ def _jf1uids(case: Case) -> dict:
         "device": jax.devices()[0].device_kind,
         "levels": 1,
         "t_end": t_end,
-        "notes": notes,
+        "notes": _jax_fv_notes(case, config, opts),
+        "version": importlib.metadata.version(case.code),
     }
