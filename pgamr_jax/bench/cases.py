@@ -43,8 +43,7 @@ FULL_CUTS = (
     " half a minute to four minutes; our compile is timed apart from that run's steady time",
     "noh_polar two-level with the paper's block at fine 1/200: zone 2 leaves the shock at the owned edge",
     "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
-    "sedov_spherical N = 800: the hot first cell's sound speed sets dt, so the steps grow faster than N (about 7400"
-    " of ours at N = 200, 3.6x that per doubling)",
+    "sedov_spherical N = 800: the hot first cell's sound speed sets dt early on, so the step count grows faster than N",
 )
 """What the full matrix leaves out so that it fits 30 minutes on 2 shared CPU cores (README says so too)."""
 
