@@ -36,13 +36,13 @@ def main() -> int:
         "jax": jax.__version__,
     }
 
-    for kernel in ("mp4", "mp4_positive", "mp4_limited"):
+    for limiter in ("none", "positive", "bounded"):
         errs = {}
         for n in (100, 200, 400, 800):
-            r = _run("sod", f"grid.n=[{n}]", f'numerics.kernel="{kernel}"')
+            r = _run("sod", f"grid.n=[{n}]", f'numerics.limiter="{limiter}"')
             errs[n] = r.errors()["l1_rho"]
-        out[f"sod_l1_rho_{kernel}"] = errs
-        print(f"sod L1(rho) {kernel}: " + ", ".join(f"N={n}: {e:.3e}" for n, e in errs.items()), flush=True)
+        out[f"sod_l1_rho_{limiter}"] = errs
+        print(f"sod L1(rho) {limiter}: " + ", ".join(f"N={n}: {e:.3e}" for n, e in errs.items()), flush=True)
 
     for rk in ("rk2", "rk4"):
         ns = [64, 128, 256, 512]
@@ -56,8 +56,8 @@ def main() -> int:
     print(f"isentropic_vortex: order {out['isentropic_vortex']['order']:.3f} ({e})", flush=True)
 
     for name in ("lax", "123", "leblanc", "toro3", "toro4", "toro5"):
-        for kernel in ("mp4", "mp4_limited"):
-            r = _run(name, f'numerics.kernel="{kernel}"')
+        for limiter in ("none", "bounded"):
+            r = _run(name, f'numerics.limiter="{limiter}"')
             rho = np.asarray(r.state.rho)
             entry = {
                 "failure": r.failure,
@@ -67,29 +67,29 @@ def main() -> int:
                 "rho_max": float(rho.max()),
                 "errors": r.errors() if r.failure is None else {},
             }
-            out[f"{name}_{kernel}"] = entry
+            out[f"{name}_{limiter}"] = entry
             print(
-                f"{name} {kernel}: {r.failure or 'ok'}; L1 {entry['errors'].get('l1_rho')}; "
+                f"{name} {limiter}: {r.failure or 'ok'}; L1 {entry['errors'].get('l1_rho')}; "
                 f"rho in [{entry['rho_min']:.4g}, {entry['rho_max']:.4g}]",
                 flush=True,
             )
 
-    for n, kernel, cq, cl in ((64, "mp4", 2.0, 2.0), (200, "mp4", 2.0, 2.0), (128, "mp4_limited", 1.0, 0.5)):
+    for n, limiter, cq, cl in ((64, "none", 2.0, 2.0), (200, "none", 2.0, 2.0), (128, "bounded", 1.0, 0.5)):
         r = _run(
             "riemann2d",
             f"grid.n=[{n},{n}]",
-            f'numerics.kernel="{kernel}"',
+            f'numerics.limiter="{limiter}"',
             f"viscosity.c_q={cq}",
             f"viscosity.c_l={cl}",
         )
-        out[f"riemann2d_{n}_{kernel}"] = {
+        out[f"riemann2d_{n}_{limiter}"] = {
             "failure": r.failure,
             "t": r.time,
             "asymmetry": diagonal_asymmetry(np.asarray(r.state.rho)),
         }
         print(
-            f"riemann2d {n}^2 {kernel} c_q={cq} c_l={cl}: {r.failure or 'ok'}, t = {r.time:.4g}, "
-            f"asymmetry {out[f'riemann2d_{n}_{kernel}']['asymmetry']:.3e}",
+            f"riemann2d {n}^2 {limiter} c_q={cq} c_l={cl}: {r.failure or 'ok'}, t = {r.time:.4g}, "
+            f"asymmetry {out[f'riemann2d_{n}_{limiter}']['asymmetry']:.3e}",
             flush=True,
         )
 

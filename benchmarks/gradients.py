@@ -241,8 +241,8 @@ def two_level() -> dict:
 def polar_step_vjp() -> dict:
     """Why gradients through polar runs are expensive: one step's VJP against the step (noh_polar at 100 x 60)."""
     out = {}
-    for kernel in ("mp4_positive_polar", "mp4"):
-        problem = build(load_config("noh_polar", ["grid.n=[100]", f"numerics.kernel={kernel}"]))
+    for limiter in ("positive_polar", "none"):
+        problem = build(load_config("noh_polar", ["grid.n=[100]", f"numerics.limiter={limiter}"]))
         s0, dt = problem.initial, problem.time.dt
 
         def fwd(p, s, problem=problem, dt=dt):
@@ -257,8 +257,10 @@ def polar_step_vjp() -> dict:
             for _ in range(5):
                 jax.block_until_ready(fn(*args))
             times[name] = (time.perf_counter() - tic) / 5
-        out[kernel] = {**times, "ratio": times["vjp"] / times["step"]}
-        print(f"  polar step ({kernel}): {times['step']:.4f} s, VJP {times['vjp']:.4f} s ({out[kernel]['ratio']:.0f}x)")
+        out[limiter] = {**times, "ratio": times["vjp"] / times["step"]}
+        print(
+            f"  polar step ({limiter}): {times['step']:.4f} s, VJP {times['vjp']:.4f} s ({out[limiter]['ratio']:.0f}x)"
+        )
     return out
 
 

@@ -11,7 +11,7 @@ h, lambda = U dt / h). Measured (n = 64, plain M'4, RK2):
   a scratch ablation, the radius is 1 everywhere). This was the amplification in Sod's rarefaction fan at N = 3200.
 - with the default c_4 = 0.1 (`physics.hyperviscosity`): 1 everywhere on the map.
 
-Run: python benchmarks/linear_stability.py [--kernel mp4] [--rk rk2] [--n 64] [--c4 0.1]. Writes
+Run: python benchmarks/linear_stability.py [--kernel mp4] [--limiter none] [--rk rk2] [--n 64] [--c4 0.1]. Writes
 benchmarks/results/linear_stability-<kernel>-<rk>-c4_<c4>-<date>.json and a PNG map.
 """
 
@@ -38,11 +38,17 @@ LAMBDA_OVER_SIGMA = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.25)
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--kernel", default="mp4")
+    ap.add_argument("--limiter", default="none")
     ap.add_argument("--rk", default="rk2")
     ap.add_argument("--n", type=int, default=64)
     ap.add_argument("--c4", type=float, default=HYPERVISCOSITY)
     args = ap.parse_args()
-    overrides = [f'numerics.kernel="{args.kernel}"', f'numerics.rk="{args.rk}"', f"viscosity.c_4={args.c4!r}"]
+    overrides = [
+        f'numerics.kernel="{args.kernel}"',
+        f'numerics.limiter="{args.limiter}"',
+        f'numerics.rk="{args.rk}"',
+        f"viscosity.c_4={args.c4!r}",
+    ]
     rows = []
     for sigma in SIGMAS:
         radii = spectral_radii(sigma, LAMBDA_OVER_SIGMA, args.n, overrides)

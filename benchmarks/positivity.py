@@ -1,11 +1,10 @@
 """Where methods fail: the positivity-preserving options on 123, LeBlanc, Toro 3-5, Lax, Sod, Sedov, entropy wave.
 
-Run: python benchmarks/positivity.py [--kernels mp4_limited,mp4_limited_mapped] [--skip-2d] [--n2d 200].
-For each kernel: every 1D case at N = 400 (t_end of its preset; 123 at t = 0.15) with status, min rho, min p,
-L1(rho) and steps (Lax's rho_min / rho_max are its contact extremes); Sod with plain M'4 as the baseline; the
-three radial Sedov presets and (unless --skip-2d) sedov_2d at n2d^2 (about an hour on 2 busy CPU cores); the
-entropy wave's fitted order over N = 64..512. Appends one JSON line per case to
-benchmarks/results/positivity-<date>.jsonl as it goes.
+Run: python benchmarks/positivity.py [--limiters bounded,bounded_mapped] [--skip-2d] [--n2d 200]. For each limiter
+(kernel mp4): every 1D case at N = 400 (t_end of its preset; 123 at t = 0.15) with status, min rho, min p, L1(rho) and
+steps (Lax's rho_min / rho_max are its contact extremes); Sod with plain M'4 as the baseline; the three radial Sedov
+presets and (unless --skip-2d) sedov_2d at n2d^2 (about an hour on 2 busy CPU cores); the entropy wave's fitted order
+over N = 64..512. Appends one JSON line per case to benchmarks/results/positivity-<date>.jsonl as it goes.
 """
 
 import argparse
@@ -38,15 +37,15 @@ def record(entry: dict) -> dict:
     return entry
 
 
-def case(preset: str, kernel: str, extra: list[str]) -> dict:
-    cfg = load_config(preset, [f'numerics.kernel="{kernel}"', *extra])
+def case(preset: str, limiter: str, extra: list[str]) -> dict:
+    cfg = load_config(preset, ['numerics.kernel="mp4"', f'numerics.limiter="{limiter}"', *extra])
     tic = time.perf_counter()
     r = run(cfg)
     rho = np.asarray(r.state.rho)
     p = np.asarray(r.state.pressure(r.problem.params))
     out = {
         "preset": preset,
-        "kernel": kernel,
+        "limiter": limiter,
         "overrides": extra,
         "cells": int(rho.size),
         "status": "ok" if r.failure is None else r.failure,
@@ -62,32 +61,32 @@ def case(preset: str, kernel: str, extra: list[str]) -> dict:
     return record(out)
 
 
-def entropy_order(kernel: str) -> dict:
+def entropy_order(limiter: str) -> dict:
     ns = (64, 128, 256, 512)
     errs = []
     for n in ns:
-        cfg = load_config("entropy_wave", [f'numerics.kernel="{kernel}"', f"grid.n=[{n}]"])
+        cfg = load_config("entropy_wave", [f'numerics.limiter="{limiter}"', f"grid.n=[{n}]"])
         errs.append(run(cfg).errors()["l1_rho"])
     order = convergence_order(np.asarray(ns), np.asarray(errs))
-    return record({"preset": "entropy_wave", "kernel": kernel, "n": list(ns), "l1_rho": errs, "order": order})
+    return record({"preset": "entropy_wave", "limiter": limiter, "n": list(ns), "l1_rho": errs, "order": order})
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--kernels", default="mp4_limited,mp4_limited_mapped")
+    ap.add_argument("--limiters", default="bounded,bounded_mapped")
     ap.add_argument("--skip-2d", action="store_true")
     ap.add_argument("--n2d", type=int, default=200)
     args = ap.parse_args()
     record({"device": jax.devices()[0].device_kind})
-    case("sod", "mp4", [])
-    for kernel in args.kernels.split(","):
+    case("sod", "none", [])
+    for limiter in args.limiters.split(","):
         for name, extra in RIEMANN.items():
-            case(name, kernel, extra)
+            case(name, limiter, extra)
         for name in SEDOV:
-            case(name, kernel, [])
-        entropy_order(kernel)
+            case(name, limiter, [])
+        entropy_order(limiter)
         if not args.skip_2d:
-            case("sedov_2d", kernel, [f"grid.n=[{args.n2d}, {args.n2d}]"])
+            case("sedov_2d", limiter, [f"grid.n=[{args.n2d}, {args.n2d}]"])
     print(f"wrote {OUT}")
 
 

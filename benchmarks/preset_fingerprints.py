@@ -71,6 +71,9 @@ def main() -> None:
             np.savez(folder / f"{name}.npz", **got)
             print(name, errors[name], flush=True)
             continue
+        if not (folder / f"{name}.npz").exists():
+            print(f"{name}: new preset, nothing saved to compare with; now {errors[name]}")
+            continue
         ref = np.load(folder / f"{name}.npz")
         worst = max(float(np.max(np.abs(got[k] - ref[k])) / max(np.max(np.abs(ref[k])), 1e-300)) for k in ref.files)
         print(f"{name}: max relative difference {worst:.3g}; before {before.get(name)}; after {errors[name]}")

@@ -26,10 +26,16 @@ from pgamr_jax import load_config, run, set_precision
 RESULTS = Path(__file__).resolve().parent / "results"
 
 SWEEPS = {
-    "sod": ("l1_rho", [100, 200, 400, 800], [["numerics.kernel=mp4"], ["numerics.kernel=mp4_positive"],
-                                              ["numerics.kernel=mp4_limited"]]),
-    "lax": ("l1_rho", [100, 200, 400, 800], [["numerics.kernel=mp4"], ["numerics.kernel=mp4_positive"],
-                                              ["numerics.kernel=mp4_limited"]]),
+    "sod": (
+        "l1_rho",
+        [100, 200, 400, 800],
+        [["numerics.limiter=none"], ["numerics.limiter=positive"], ["numerics.limiter=bounded"]],
+    ),
+    "lax": (
+        "l1_rho",
+        [100, 200, 400, 800],
+        [["numerics.limiter=none"], ["numerics.limiter=positive"], ["numerics.limiter=bounded"]],
+    ),
     "noh_radial": ("rel_l1_rho", [100, 200, 400], [["numerics.rk=rk2"], ["numerics.rk=rk4"]]),
 }
 """preset -> (error metric, resolutions, variants)."""

@@ -1,8 +1,9 @@
 """Stability map: which (CFL, c_q) let sod, lax and noh_radial run to t_end, and where the others fail.
 
-Run: python benchmarks/stability_map.py [--kernel mp4] [--quick]. Writes benchmarks/results/stability-<kernel>-
-<date>.json and a PNG heat map (green: ran to t_end; red, labelled with the step: went unphysical). Uses the
-cfl control for every scene (noh_radial's preset has a fixed dt; here dt = cfl * acoustic limit).
+Run: python benchmarks/stability_map.py [--kernel mp4] [--limiter none] [--quick]. Writes
+benchmarks/results/stability-<kernel>-<date>.json and a PNG heat map (green: ran to t_end; red, labelled with the step:
+went unphysical). Uses the cfl control for every scene (noh_radial's preset has a fixed dt; here dt = cfl * acoustic
+limit).
 """
 
 import argparse
@@ -26,6 +27,7 @@ SCENES = ("sod", "lax", "noh_radial")
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--kernel", default="mp4")
+    ap.add_argument("--limiter", default="none")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     cfls = [0.1, 0.3, 0.5, 0.7, 0.9] if args.quick else [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
@@ -35,7 +37,15 @@ def main() -> None:
         grid = np.zeros((len(cqs), len(cfls)), dtype=int)  # 0: ran; k > 0: failed at step k
         for j, cfl in enumerate(cfls):
             for i, cq in enumerate(cqs):
-                cfg = load_config(scene, [f"time.cfl={cfl}", f"viscosity.c_q={cq}", f'numerics.kernel="{args.kernel}"'])
+                cfg = load_config(
+                    scene,
+                    [
+                        f"time.cfl={cfl}",
+                        f"viscosity.c_q={cq}",
+                        f'numerics.kernel="{args.kernel}"',
+                        f'numerics.limiter="{args.limiter}"',
+                    ],
+                )
                 r = run(cfg)
                 grid[i, j] = 0 if r.failure is None else int(r.carry.status.step)
                 print(f"{scene} cfl={cfl} c_q={cq}: {r.failure or 'ok'}", flush=True)

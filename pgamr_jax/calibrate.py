@@ -20,8 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .calibration_config import CalibrateConfig
-from .config import Config, ConfigError, load_config
+from .config import CalibrateConfig, Config, ConfigError, load_config
 from .driver import levels_of
 from .gradients import DensityL1, PrimitiveInitial, RunLoss
 from .physics import Params

@@ -391,27 +391,41 @@ def refine_geometry(geo: AbstractGeometry, axes: tuple[AxisBlock, ...]) -> Abstr
     raise ValueError(f"refinement: geometry {geo.name} cannot be refined")
 
 
+def block_cells(
+    extent: tuple[float, ...], box: tuple[tuple[float, float, int], ...], disc: bool
+) -> tuple[tuple[int, int], ...]:
+    """The fine block as (start, stop) coarse cells per axis, from its physical extent and the grid's (lo, hi, n)
+    per axis: on a box (lo_0, hi_0, lo_1, hi_1, ...), on a disc (polar, radial: axis 0 only) the radius (R_f,).
+    Raises ValueError naming `refinement.extent` where the block leaves the domain or an edge is off a coarse
+    face. Plain numbers, so the config checks a block with the same rule as the solver builds it."""
+    if disc:
+        if len(extent) != 1:
+            raise ValueError(f"refinement.extent: give the block radius R_f (one number), got {list(extent)}")
+        spans = [(0.0, extent[0])]
+        box = box[:1]
+    else:
+        if len(extent) != 2 * len(box):
+            raise ValueError(f"refinement.extent: give lo, hi per axis ({2 * len(box)} numbers), got {list(extent)}")
+        spans = [(extent[2 * a], extent[2 * a + 1]) for a in range(len(box))]
+    cells = []
+    for a, ((b0, b1), (lo, hi, n)) in enumerate(zip(spans, box, strict=True)):
+        if not (lo <= b0 < b1 <= hi):
+            raise ValueError(f"refinement.extent: axis {a}: block [{b0}, {b1}] is not inside the domain [{lo}, {hi}]")
+        scale = n / (hi - lo)
+        cells.append((_snap((b0 - lo) * scale, "lo", a), _snap((b1 - lo) * scale, "hi", a)))
+    return tuple(cells)
+
+
 def block_axes(geo: AbstractGeometry, extent: tuple[float, ...], ratio: int) -> tuple[AxisBlock, ...]:
     """Per-axis block description from a physical extent: Cartesian (lo_0, hi_0, lo_1, hi_1, ...) snapped to coarse
     faces; polar and radial (R_f,) with r < R_f refined (polar: whole circle)."""
     if isinstance(geo, Cartesian):
-        if len(extent) != 2 * geo.ndim:
-            raise ValueError(f"refinement.extent: give lo, hi per axis ({2 * geo.ndim} numbers), got {len(extent)}")
-        axes = []
-        for a, (l, h, n, dx) in enumerate(zip(geo.lo, geo.hi, geo.n, geo.spacing, strict=True)):
-            b0, b1 = extent[2 * a], extent[2 * a + 1]
-            if not (l <= b0 < b1 <= h):
-                raise ValueError(f"refinement.extent: axis {a} block [{b0}, {b1}] is not inside the domain [{l}, {h}]")
-            start, stop = _snap((b0 - l) / dx, "lo", a), _snap((b1 - l) / dx, "hi", a)
-            axes.append(AxisBlock(ratio, start, stop - start, n))
-        return tuple(axes)
+        box = tuple(zip(geo.lo, geo.hi, geo.n, strict=True))
+        cells = block_cells(extent, box, disc=False)
+        return tuple(AxisBlock(ratio, i0, i1 - i0, n) for (i0, i1), n in zip(cells, geo.n, strict=True))
     if isinstance(geo, Polar | Radial):
-        if len(extent) != 1:
-            raise ValueError(f"refinement.extent: give the block radius R_f (one number), got {len(extent)}")
         n_r = geo.n_r if isinstance(geo, Polar) else geo.n
-        count = _snap(extent[0] / geo.dr, "hi", 0)
-        if not 0 < count <= n_r:
-            raise ValueError(f"refinement.extent: R_f = {extent[0]} must lie in (0, r_max]")
+        ((_, count),) = block_cells(extent, ((0.0, geo.r_max, n_r),), disc=True)
         axes = [AxisBlock(ratio, 0, count, n_r)]
         if isinstance(geo, Polar):
             axes.append(AxisBlock(1, 0, geo.n_theta, geo.n_theta))

@@ -16,22 +16,17 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import io, metrics, plots
+from . import io, plots
 from .config import MAPPED_GEOMETRIES, Config, ConfigError, config_to_toml
 from .driver import Carry, RunTimings, Stepper, TimeControl, failure_message, levels_of, simulate
-from .exact import SedovFunctions, noh_jump, sedov_shock
 from .geometry import Cartesian, Polar, Radial
 from .geometry.base import AbstractGeometry
 from .hierarchy import Levels, TwoLevel, block_axes
-from .kernels import CubicBSpline, MPrime4
-from .limiting import EXCHANGE, PositiveRemesher
 from .physics import Params
 from .precision_check import CURE, warn_if_unresolved
-from .remesh import AbstractRemesher, KernelRemesher
+from .remeshing import make_remesher
 from .rk import SCHEMES
-from .scenes import EntropyWave, IsentropicVortex, Noh, Riemann, Riemann2D, Sedov, ShuOsher
 from .scenes.base import AbstractScene
-from .scenes.noh import radius_and_direction, symmetry_of
 from .sharding import ShardedLevel, ShardedTwoLevel, decompose, decompose_two
 from .state import State
 from .step import LevelSolver
@@ -48,72 +43,24 @@ def make_geometry(cfg: Config) -> AbstractGeometry:
     raise NotImplementedError(f"grid.geometry: '{g.geometry}' is not implemented yet")
 
 
-def make_scene(cfg: Config, geometry: AbstractGeometry) -> AbstractScene:
-    p = dict(cfg.scene.params)
-    name = cfg.scene.name
-
-    def state(t):
-        return (float(t["rho"]), float(t["u"]), float(t["p"]))
-
-    def quad(t):
-        return (float(t["rho"]), float(t["u"]), float(t["v"]), float(t["p"]))
-
-    if name == "riemann":
-        return Riemann(state(p["left"]), state(p["right"]), float(p["x0"]))
-    if name == "shu_osher":
-        return ShuOsher(p["amplitude"], p["wavenumber"], p["x0"])
-    if name == "riemann2d":
-        return Riemann2D(quad(p["ne"]), quad(p["nw"]), quad(p["sw"]), quad(p["se"]), tuple(p["split"]))
-    if name == "entropy_wave":
-        box = (tuple(cfg.grid.lo), tuple(cfg.grid.hi))  # the domain, also for a fine block's geometry
-        return EntropyWave(p["rho0"], p["amplitude"], p["u"], p["v"], p["p"], int(p["periods"]), box)
-    if name == "noh":
-        return Noh(p["rho0"], p["u0"], p["p0"], symmetry_of(geometry))
-    if name == "sedov":
-        k = symmetry_of(geometry)
-        SedovFunctions(cfg.physics.gamma, k)  # refuses a gamma without a standard similarity solution
-        return Sedov(p["rho0"], p["e0"], p["p0"], int(p["cells"]), k)
-    if name == "isentropic_vortex":
-        box = (tuple(cfg.grid.lo), tuple(cfg.grid.hi))
-        return IsentropicVortex(p["beta"], p["u_inf"], p["v_inf"], tuple(p["centre"]), box)
-    raise NotImplementedError(f"scene.name: '{name}' is not implemented yet")
-
-
-REMESHERS: dict[str, AbstractRemesher] = {
-    "mp4": KernelRemesher(MPrime4()),
-    "bspline4": KernelRemesher(CubicBSpline()),
-    "mp4_positive": PositiveRemesher(),
-    "mp4_limited": PositiveRemesher(bounded=True),
-    "mp4_positive_hat": PositiveRemesher(base="hat"),
-    "mp4_positive_polar": PositiveRemesher(base=("bspline", "hat")),
-    "mp4_limited_mapped": PositiveRemesher(bounded=True, base="hat", diffusion=EXCHANGE),
-}
-"""`numerics.kernel`: plain M'4; the positive (smoothing) cubic B-spline; M'4 with positivity-preserving flux
-correction (B-spline base); the same with local density bounds (no new extrema at contacts); the hat base (rest
-states exact on mapped grids, weaker at strong shocks); for polar grids, B-spline in r and hat in theta (no
-angular smoothing of Cartesian momentum, which heats converging flow: measured pre-shock e = 0.01 in Noh); local
-density bounds on the hat plus a positive exchange of densities (exact at rest on radial and polar grids, where
-the B-spline base changes densities near the origin and lets mass in at the outer edge). Every positive remesher
-first repairs the particles that the update left below the internal-energy floor (`repair.py`)."""
-
-
 def positivity_advice(cfg: Config, code: int) -> str | None:
     """What to rerun with when a run whose remeshing has no positivity limiter lost rho > 0 or p >= 0 (failure
-    codes 2, 3): plain remeshing stops at step 1 or 2 of strong shocks (123, Toro 3-4, LeBlanc; measured)."""
-    if code not in (2, 3) or isinstance(REMESHERS[cfg.numerics.kernel], PositiveRemesher):
+    codes 2, 3): plain remeshing stops in the first steps of strong shocks (123, Toro 3-4, LeBlanc)."""
+    if code not in (2, 3) or cfg.numerics.limiter != "none":
         return None
-    limited = "mp4_limited_mapped" if cfg.grid.geometry in MAPPED_GEOMETRIES else "mp4_limited"
+    limiter = "bounded_mapped" if cfg.grid.geometry in MAPPED_GEOMETRIES else "bounded"
     return (
-        f'numerics.kernel = "{cfg.numerics.kernel}" does not keep rho and p positive at strong shocks: rerun with '
-        f"--set numerics.kernel={limited}"
+        f'numerics.limiter = "{cfg.numerics.limiter}" does not keep rho and p positive at strong shocks: rerun with '
+        f"--set numerics.limiter={limiter}"
     )
 
 
-def remesher_for(cfg: Config, geometry: AbstractGeometry) -> AbstractRemesher:
-    """`numerics.kernel`'s remesher; a positive one splits its limiter between the axes by their fluxes where the
-    geometry asks (polar grids: a symmetric run is then its radial1d model, docs/design-decisions.md)."""
-    remesher = REMESHERS[cfg.numerics.kernel]
-    if isinstance(remesher, PositiveRemesher) and geometry.limiter_splits_by_flux:
+def remesher_for(cfg: Config, geometry: AbstractGeometry):
+    """The remesher of `numerics.kernel` and `numerics.limiter` (`remeshing.make_remesher`); a limited one splits
+    its limiter between the axes by their fluxes where the geometry asks (polar grids: a symmetric run is then its
+    radial1d model, docs/design-decisions.md)."""
+    remesher = make_remesher(cfg.numerics.kernel, cfg.numerics.limiter)
+    if cfg.numerics.limiter != "none" and geometry.limiter_splits_by_flux:
         remesher = dataclasses.replace(remesher, split_by_flux=True)
     return remesher
 
@@ -177,7 +124,7 @@ def build(cfg: Config) -> Problem:
     if cfg.precision.x64 and not jax.config.jax_enable_x64:
         raise RuntimeError("precision.x64 = true but jax_enable_x64 is off: call pgamr_jax.set_precision(cfg)")
     geometry = make_geometry(cfg)
-    scene = make_scene(cfg, geometry)
+    scene = cfg.scene.schema.build(cfg.scene.params, cfg, geometry)
     solver = LevelSolver(geometry, scene.boundaries(geometry), remesher_for(cfg, geometry), SCHEMES[cfg.numerics.rk])
     params = make_params(cfg)
     tc = TimeControl(t_end=cfg.time.t_end, dt=cfg.time.dt, cfl=cfg.time.cfl)
@@ -241,70 +188,11 @@ class Result:
         return np.concatenate(parts, axis=-1)
 
     def errors(self) -> dict[str, float]:
-        """The error metrics that the scene supports, over the composite solution (empty without an exact one)."""
+        """The error metrics that the scene supports (`AbstractScene.errors`), over the composite solution; empty
+        without an exact solution."""
         if self.exact() is None:
             return {}
-        exact = [self.exact(k) for k in range(len(self.problem.levels))]
-        vol = self.composite(lambda k, s, g: g.volumes(0))
-        params = self.problem.params
-        if isinstance(self.problem.scene, Noh):
-            return self._noh_errors(exact)
-        if isinstance(self.problem.scene, Sedov):
-            return self._sedov_errors(exact)
-        pick = self.composite
-        return {
-            "l1_rho": metrics.l1(pick(lambda k, s, g: s.rho), pick(lambda k, s, g: exact[k][0]), vol),
-            "l1_u": metrics.l1(pick(lambda k, s, g: s.velocity()), pick(lambda k, s, g: exact[k][1]), vol[None]),
-            "l1_p": metrics.l1(pick(lambda k, s, g: s.pressure(params)), pick(lambda k, s, g: exact[k][2]), vol),
-        }
-
-    def _noh_errors(self, exact) -> dict[str, float]:
-        scene, levels = self.problem.scene, self.problem.levels
-        jump = noh_jump(self.problem.cfg.physics.gamma, scene.rho0, scene.u0, scene.p0, scene.k)
-        pre = scene.rho0 * (1.0 + scene.u0 / jump.speed) ** (scene.k - 1)
-        finest = levels[-1].geometry
-        h = getattr(finest, "dr", None) or min(finest.spacing)
-        polar = isinstance(finest, Polar)
-        out = metrics.noh_metrics(
-            self.composite(lambda k, s, g: radius_and_direction(g.centres(0))[0]),
-            self.composite(lambda k, s, g: s.rho),
-            self.composite(lambda k, s, g: exact[k][0]),
-            self.composite(lambda k, s, g: g.volumes(0)),
-            h,
-            jump.rho,
-            pre,
-            rings=False,
-        )
-        if finest.ndim == 2:  # symmetry of each level's whole grid
-            out["asymmetry"] = max(metrics.asymmetry(np.asarray(s.rho), polar) for s in self.states)
-        return out
-
-    def _sedov_errors(self, exact) -> dict[str, float]:
-        scene, finest = self.problem.scene, self.problem.levels[-1].geometry
-        if len(self.problem.levels) > 1:
-            pick = self.composite
-        else:  # keep the grid's shape (the 2D metrics read its symmetry)
-            pick = lambda fn: np.asarray(fn(0, self.states[0], finest))  # noqa: E731
-
-        def out_dir(g):
-            return np.asarray(radius_and_direction(g.centres(0))[1])
-
-        r = pick(lambda k, s, g: radius_and_direction(g.centres(0))[0])
-        u_r = pick(lambda k, s, g: np.sum(np.asarray(s.velocity()) * out_dir(g), axis=0))
-        u_r_ex = pick(lambda k, s, g: np.sum(exact[k][1] * out_dir(g), axis=0))
-        shock = sedov_shock(self.time, self.problem.cfg.physics.gamma, scene.k, scene.e0, scene.rho0)
-        h = getattr(finest, "dr", None) or min(finest.spacing)
-        return metrics.blast_metrics(
-            r,
-            pick(lambda k, s, g: s.rho),
-            pick(lambda k, s, g: exact[k][0]),
-            (u_r, u_r_ex),
-            (pick(lambda k, s, g: s.pressure(self.problem.params)), pick(lambda k, s, g: exact[k][2])),
-            pick(lambda k, s, g: g.volumes(0)),
-            h,
-            shock.radius,
-            shock.rho,
-        )
+        return self.problem.scene.errors(self)
 
     def cell_updates_per_s(self) -> float:
         p = self.problem
@@ -588,7 +476,7 @@ def figures(result: Result) -> dict[str, Figure]:
                 interfaces=_interfaces(xs, masks),
             )
         }
-    if isinstance(p.scene, Noh | Sedov):  # radially symmetric scenes: every cell against r
+    if p.scene.radially_symmetric:  # every cell against r
         r = composite(lambda k, d: np.hypot(d.coords["x"], d.coords["y"]))
 
         def radial(d, u):  # u: (..., 2) Cartesian components, trailing

@@ -41,8 +41,8 @@ def test_config_in_code_equals_the_preset_with_overrides(sod):
 
 def test_with_overrides_validates_and_switches_dt(sod):
     cfg, _ = sod
-    fixed = cfg.with_overrides("time.dt=1e-3", "numerics.kernel=mp4_positive")
-    assert fixed.time.dt == 1e-3 and fixed.time.cfl is None and fixed.numerics.kernel == "mp4_positive"
+    fixed = cfg.with_overrides("time.dt=1e-3", "numerics.limiter=positive")
+    assert fixed.time.dt == 1e-3 and fixed.time.cfl is None and fixed.numerics.limiter == "positive"
     assert cfg.time.cfl == 0.4  # the original is unchanged
     with pytest.raises(ConfigError, match="numerics.kernel: must be one of"):
         cfg.with_overrides("numerics.kernel=nope")

@@ -298,29 +298,29 @@ def _failure_step(line):
 
 
 @pytest.mark.parametrize(
-    ("kernel", "geometry", "code", "advised"),
+    ("kernel", "limiter", "geometry", "code", "advised"),
     [
-        ("mp4", "cartesian1d", 3, "mp4_limited"),
-        ("bspline4", "cartesian2d", 2, "mp4_limited"),
-        ("mp4", "radial1d", 2, "mp4_limited_mapped"),
-        ("mp4", "polar2d", 3, "mp4_limited_mapped"),
-        ("mp4", "cartesian1d", 1, None),  # NaN: not a positivity loss
-        ("mp4", "cartesian1d", 5, None),  # particle volume: dt too large, not the remesh
-        ("mp4_positive", "cartesian1d", 3, None),  # already positive: the advice would be wrong
-        ("mp4_limited_mapped", "radial1d", 2, None),
+        ("mp4", "none", "cartesian1d", 3, "bounded"),
+        ("bspline4", "none", "cartesian2d", 2, "bounded"),
+        ("mp4", "none", "radial1d", 2, "bounded_mapped"),
+        ("mp4", "none", "polar2d", 3, "bounded_mapped"),
+        ("mp4", "none", "cartesian1d", 1, None),  # NaN: not a positivity loss
+        ("mp4", "none", "cartesian1d", 5, None),  # particle volume: dt too large, not the remesh
+        ("mp4", "positive", "cartesian1d", 3, None),  # already positive: the advice would be wrong
+        ("mp4", "bounded_mapped", "radial1d", 2, None),
     ],
 )
-def test_positivity_advice_names_the_limiter_for_the_geometry(kernel, geometry, code, advised):
+def test_positivity_advice_names_the_limiter_for_the_geometry(kernel, limiter, geometry, code, advised):
     from pgamr_jax.runner import positivity_advice
 
     preset = {"cartesian1d": "sod", "cartesian2d": "riemann2d", "radial1d": "noh_radial", "polar2d": "noh_polar"}
-    cfg = load_config(preset[geometry], [f'numerics.kernel="{kernel}"'])
+    cfg = load_config(preset[geometry], [f'numerics.kernel="{kernel}"', f'numerics.limiter="{limiter}"'])
     assert cfg.grid.geometry == geometry
     advice = positivity_advice(cfg, code)
     if advised is None:
         assert advice is None
     else:
-        assert advice.endswith(f"--set numerics.kernel={advised}") and f'"{kernel}"' in advice
+        assert advice.endswith(f"--set numerics.limiter={advised}") and f'"{limiter}"' in advice
 
 
 def test_unphysical_123_run(tmp_path):
@@ -333,7 +333,7 @@ def test_unphysical_123_run(tmp_path):
         assert part in line, (part, line)
     assert "pressure" in line or "density" in line
     assert "last_good.h5" in line
-    assert "rerun with --set numerics.kernel=mp4_limited;" in line  # the limiter that runs 123 (test_limiting)
+    assert "rerun with --set numerics.limiter=bounded;" in line  # the limiter that runs 123 (test_limiting)
     fail_step = _failure_step(line)
     assert fail_step >= 1
 

@@ -198,7 +198,15 @@ def test_scene_registry_is_documented() -> None:
         assert schema.name == name and schema.description and "\n" not in schema.description
         for spec in schema.params.values():
             assert spec.doc and "\n" not in spec.doc
-    assert set(SCENES) == {"riemann", "shu_osher", "riemann2d", "entropy_wave", "isentropic_vortex", "noh", "sedov"}
+    assert set(SCENES) == {
+        "riemann",
+        "shu_osher",
+        "riemann2d",
+        "entropy_wave",
+        "isentropic_vortex",
+        "noh",
+        "sedov",
+    }
 
 
 # ------------------------------------------------------------------------------------------
@@ -383,7 +391,7 @@ TABLE_KEYS: dict[str, list[str]] = {
     "physics": ["gamma"],
     "grid": ["geometry", "n", "lo", "hi", "r_max", "n_theta", "k"],
     "time": ["t_end", "cfl", "dt"],
-    "numerics": ["rk", "kernel"],
+    "numerics": ["rk", "kernel", "limiter"],
     "viscosity": ["c_q", "c_l", "g1", "g2", "c_4"],
     "output": ["dir", "every"],
     "precision": ["x64"],
@@ -391,7 +399,7 @@ TABLE_KEYS: dict[str, list[str]] = {
 }
 REAL_KEYS = sorted({key for table_keys in TABLE_KEYS.values() for key in table_keys} | set(TABLE_KEYS))
 BOGUS_KEYS = ["foo", "", "a.b", "rhoo", "x 0", "ü", "\n", "[x]", '"q"']
-REAL_STRINGS = [*SCENES, "cartesian1d", "cartesian2d", "polar2d", "radial1d", "rk2", "rk4", "mp4"]
+REAL_STRINGS = [*SCENES, "cartesian1d", "cartesian2d", "polar2d", "radial1d", "rk2", "rk4", "mp4", "none", "bounded"]
 
 keys = st.sampled_from(REAL_KEYS) | st.sampled_from(BOGUS_KEYS) | st.text(max_size=4)
 scalars = st.one_of(

@@ -14,16 +14,16 @@ MACHS = (0.05, 0.2, 0.4)
 def test_default_hyperviscosity_keeps_the_spectral_radius_at_one(sigma):
     """Measured on n = 64 (benchmarks/linear_stability.py): the smallest c_4 for radius 1 is 0.058 at sigma = 0.2
     and 0.048 at 0.8, below the default 0.1. The radius is exactly 1 (the conserved mean), to round-off."""
-    radii = spectral_radii(sigma, MACHS, n=32, overrides=["numerics.kernel=mp4"])
+    radii = spectral_radii(sigma, MACHS, n=32, overrides=["numerics.kernel=mp4", "numerics.limiter=none"])
     assert max(radii) == pytest.approx(1.0, abs=1e-9), radii
 
 
-@pytest.mark.parametrize("kernel", ["mp4", "mp4_positive"])
-def test_without_hyperviscosity_slow_flow_grows(kernel):
+@pytest.mark.parametrize("limiter", ["none", "positive"])
+def test_without_hyperviscosity_slow_flow_grows(limiter):
     """The hazard the default removes, as measured at n = 64 (1.054 at sigma = 0.4, U / c = 0.2): the same step with
     c_4 = 0 grows a mode by more than 3 % a step, with and without the positivity limiter (inactive on smooth
     states); at rest it is neutral."""
-    radii = spectral_radii(0.4, (0.0, 0.2), n=32, overrides=[f"numerics.kernel={kernel}", "viscosity.c_4=0.0"])
+    radii = spectral_radii(0.4, (0.0, 0.2), n=32, overrides=[f"numerics.limiter={limiter}", "viscosity.c_4=0.0"])
     assert radii[0] == pytest.approx(1.0, abs=1e-9)
     assert radii[1] > 1.03, radii
 

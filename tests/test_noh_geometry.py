@@ -120,7 +120,7 @@ def test_polar_remeshed_volume_defect_is_the_remesh_truncation_error():
     "remesher",
     [
         pytest.param(KernelRemesher(MPrime4()), id="mp4"),
-        pytest.param(PositiveRemesher(base=("bspline", "hat"), split_by_flux=True), id="mp4_positive_polar"),
+        pytest.param(PositiveRemesher(base=("bspline", "hat"), split_by_flux=True), id="positive_polar"),
     ],
 )
 def test_translating_state_stays_uniform_on_polar2d(remesher):

@@ -1,15 +1,17 @@
 """Conservative repair of particles that the update left below the internal-energy floor (repair.py)."""
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgamr_jax import load_config
+from pgamr_jax import load_config, runner
 from pgamr_jax.limiting import PositiveRemesher
 from pgamr_jax.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
-from pgamr_jax.runner import REMESHERS, build, run
+from pgamr_jax.runner import build, run
 
 
 def _particles(shape, seed):
@@ -110,8 +112,8 @@ def test_gradient_through_an_active_repair_matches_finite_differences():
 @pytest.mark.parametrize(
     ("preset", "overrides"),
     [
-        ("leblanc", ['numerics.kernel="mp4_limited"']),
-        ("noh_planar", ['numerics.kernel="mp4_positive"', "time.dt=5e-4"]),
+        ("leblanc", ['numerics.limiter="bounded"']),
+        ("noh_planar", ['numerics.limiter="positive"', "time.dt=5e-4"]),
     ],
     ids=["leblanc", "noh_planar_dt5e-4"],
 )
@@ -128,15 +130,17 @@ def test_runs_that_need_the_repair(preset, overrides, monkeypatch):
         assert errs["l1_rho"] < 2.5e-3
     else:
         assert errs["rel_l1_rho"] < 6e-3
-    kernel = cfg.numerics.kernel
-    monkeypatch.setitem(REMESHERS, kernel, PositiveRemesher(bounded=REMESHERS[kernel].bounded, repair_particles=False))
+    with_repair = runner.remesher_for
+    monkeypatch.setattr(
+        runner, "remesher_for", lambda c, g: dataclasses.replace(with_repair(c, g), repair_particles=False)
+    )
     assert run(cfg).failure is not None
 
 
-def _two_leblanc_steps(kernel):
+def _two_leblanc_steps(limiter):
     """A weighted pressure after two LeBlanc steps (N = 100, cfl 0.4 of the initial state) as a function of
     c_q; the repair acts in both (without it the state goes unphysical at step 1)."""
-    problem = build(load_config("leblanc", ["grid.n=[100]", f'numerics.kernel="{kernel}"']))
+    problem = build(load_config("leblanc", ["grid.n=[100]", f'numerics.limiter="{limiter}"']))
     solver, state = problem.solver, problem.initial
     dt = 0.4 * float(solver.stable_dt(problem.params, state))
     x = np.asarray(solver.geometry.centres(0))[0]
@@ -154,9 +158,9 @@ def _two_leblanc_steps(kernel):
 
 
 def test_gradient_through_steps_with_the_repair_matches_finite_differences():
-    """mp4_positive: jax.grad through two steps of remeshing, flux correction and repair agrees with central
+    """The positive limiter: jax.grad through two steps of remeshing, flux correction and repair agrees with central
     differences (measured 5e-10 relative)."""
-    f = _two_leblanc_steps("mp4_positive")
+    f = _two_leblanc_steps("positive")
     h = 1e-5
     fd = (float(f(1.0 + h)) - float(f(1.0 - h))) / (2 * h)
     assert abs(float(jax.grad(f)(1.0)) - fd) <= 1e-6 * abs(fd)
@@ -165,10 +169,10 @@ def test_gradient_through_steps_with_the_repair_matches_finite_differences():
 def test_gradient_through_the_bounded_remesh_is_finite():
     """The local bounds make discrete choices that round-off can flip differently in the compiled forward and
     gradient programs (a stage density 33 % apart between eager and compiled evaluation, measured), so their
-    gradients are those of a nearby branch: here 0.9 % (mp4_limited_mapped) and 1.9 % (mp4_limited) off central
+    gradients are those of a nearby branch: here 0.9 % (bounded_mapped) and 1.9 % (bounded) off central
     differences, up to 30 % with the hat base alone (measured). They are finite: the flux correction's quotients
     gave NaN gradients before they divided by where(used, x, 1)."""
-    assert np.isfinite(float(jax.grad(_two_leblanc_steps("mp4_limited_mapped"))(1.0)))
+    assert np.isfinite(float(jax.grad(_two_leblanc_steps("bounded_mapped"))(1.0)))
 
 
 def test_repair_dependence_stays_within_its_radius():
@@ -200,7 +204,7 @@ def test_repair_dependence_stays_within_its_radius():
 def test_step_radius_counts_the_repair():
     """Every remesh of a step with a repairing remesher widens the step's dependence by REPAIR_RADIUS: RK2 has
     two (stage 2 and the end), so 10 + 2 (limiter) + 2 * 8 = 28 cells; without the repair 12."""
-    solver = build(load_config("entropy_wave", ["grid.n=[64]", 'numerics.kernel="mp4_positive"'])).solver
+    solver = build(load_config("entropy_wave", ["grid.n=[64]", 'numerics.limiter="positive"'])).solver
     assert solver.remesher.repair_radius == REPAIR_RADIUS
     assert solver.step_radius == 28
     plain = eqx.tree_at(lambda s: s.remesher, solver, PositiveRemesher(repair_particles=False))

@@ -175,7 +175,7 @@ def test_deposit_puts_e0_in_the_domain():
     ids=["planar", "cylindrical", "spherical"],
 )
 def test_radial_sedov_at_n100(k, l1, shock):
-    """mp4_limited_mapped, N = 100 (dr = 0.012), t = 1: reaches t_end (so rho > 0, p >= 0); mass and energy
+    """Limiter bounded_mapped, N = 100 (dr = 0.012), t = 1: reaches t_end (so rho > 0, p >= 0); mass and energy
     kept to round-off; L1(rho) and shock radius against the exact solution (measured: L1 0.108, 0.158, 0.265;
     shock 0.016, 0.042, 0.044 too far out, 1.3 to 3.7 cells; N = 400 gives L1 0.0262, 0.0654, 0.128 and
     0.001, 0.009, 0.011)."""
@@ -200,7 +200,7 @@ def test_quarter_domain_sedov_is_symmetric_and_conservative():
     choices in the near-vacuum centre amplify that to 1.7e-4 within one step (step 14 of 30 at dt = 1e-3). The
     end value is chaotic in the compiled code's rounding: 1.6e-3 (measured) before the step's fusion was
     reorganised for speed, 5.2e-3 after, with the same physics (L1 0.0903 both). The particle repair is a second
-    amplifier: mp4_positive gives 5.4e-4 with it and 4.4e-10 without (the repair itself is bitwise symmetric
+    amplifier: the positive limiter gives 5.4e-4 with it and 4.4e-10 without (the repair itself is bitwise symmetric
     op by op; compiled, it rounds at 1e-18). So this bounds round-off growth at 1e-2, not the method's symmetry,
     which is exact."""
     result = run(load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.3"]))

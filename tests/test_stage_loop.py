@@ -9,8 +9,8 @@ import pytest
 from pgamr_jax import load_config
 from pgamr_jax.runner import build
 
-LEBLANC = ("leblanc", ["grid.n=[100]", 'numerics.kernel="mp4_positive"'], 3)
-NOH_2D = ("noh_cartesian", ["grid.n=[24, 24]", "time.dt=0.004", 'numerics.kernel="mp4_limited"'], 1)
+LEBLANC = ("leblanc", ["grid.n=[100]", 'numerics.limiter="positive"'], 3)
+NOH_2D = ("noh_cartesian", ["grid.n=[24, 24]", "time.dt=0.004", 'numerics.limiter="bounded"'], 1)
 CASES = [
     pytest.param(*LEBLANC, "rk2", id="leblanc-1d-rk2"),
     pytest.param(*LEBLANC, "rk4", id="leblanc-1d-rk4"),

@@ -98,7 +98,7 @@ def sod(quick: bool) -> list[Case]:
                 over = (f"grid.n=[{n}]", f"numerics.rk={rk}")
                 out.append(Case("sod", "pgamr", f"{rk} {_prec(x64)}", n, "sod", over, x64, repeats=3))
     for n in ns[:3] if quick else ns:  # the positivity-preserving option with local bounds: more accurate per cell
-        over = (f"grid.n=[{n}]", "numerics.kernel=mp4_limited")
+        over = (f"grid.n=[{n}]", "numerics.limiter=bounded")
         out.append(Case("sod", "pgamr", "rk2 mp4_limited f64", n, "sod", over, True, repeats=3))
     for n in (100, 200) if quick else (100, 200, 400, 800):
         out.append(Case("sod", "pyro", "CTU HLLC", n, "sod", (f"grid.n=[{n}]",), repeats=1 if n <= 200 else 0))

@@ -7,8 +7,11 @@ on radial1d; the fold through the origin on polar2d; symmetry planes x = 0 and y
 import jax.numpy as jnp
 import numpy as np
 
+from .. import metrics
 from ..boundary import AxisFold, Inflow, Periodic, Reflect
-from ..exact import noh_solution
+from ..config.checks import real
+from ..config.schema import ParamSpec, SceneSchema
+from ..exact import noh_jump, noh_solution
 from ..geometry import Cartesian, Polar, Radial
 from ..state import State
 from .base import AbstractScene, centres
@@ -39,6 +42,7 @@ class Noh(AbstractScene):
     k: int = 2
 
     name = "noh"
+    radially_symmetric = True
 
     def inflow_state(self, t, x, params):
         """The exact pre-shock state: converging flow, adiabatically compressed."""
@@ -68,3 +72,41 @@ class Noh(AbstractScene):
         r, out = (np.asarray(a) for a in radius_and_direction(jnp.asarray(centres(geometry))))
         rho, ur, p = noh_solution(r, t, gamma, self.rho0, self.u0, self.p0, self.k)
         return rho, ur[None] * out, p
+
+    def errors(self, result) -> dict[str, float]:
+        """Noh's metrics (`metrics.noh_metrics`: relative L1, plateau, wall, shock radius) over the composite
+        solution, and on 2D grids the largest ring asymmetry of any level."""
+        levels = result.problem.levels
+        exact = [result.exact(k) for k in range(len(levels))]
+        jump = noh_jump(result.problem.cfg.physics.gamma, self.rho0, self.u0, self.p0, self.k)
+        pre = self.rho0 * (1.0 + self.u0 / jump.speed) ** (self.k - 1)
+        finest = levels[-1].geometry
+        h = getattr(finest, "dr", None) or min(finest.spacing)
+        out = metrics.noh_metrics(
+            result.composite(lambda k, s, g: radius_and_direction(g.centres(0))[0]),
+            result.composite(lambda k, s, g: s.rho),
+            result.composite(lambda k, s, g: exact[k][0]),
+            result.composite(lambda k, s, g: g.volumes(0)),
+            h,
+            jump.rho,
+            pre,
+            rings=False,
+        )
+        if finest.ndim == 2:  # symmetry of each level's whole grid
+            polar = isinstance(finest, Polar)
+            out["asymmetry"] = max(metrics.asymmetry(np.asarray(s.rho), polar) for s in result.states)
+        return out
+
+
+SCHEMA = SceneSchema(
+    name="noh",
+    description="Noh implosion: cold gas moving towards the origin at speed u0",
+    params={
+        "rho0": ParamSpec(1.0, real(gt=0), "initial density, > 0"),
+        "u0": ParamSpec(1.0, real(gt=0), "inflow speed towards the origin, > 0"),
+        "p0": ParamSpec(1e-6, real(ge=0), "initial pressure, >= 0"),
+    },
+    geometries=("cartesian1d", "cartesian2d", "polar2d", "radial1d"),
+    build=lambda p, cfg, geometry: Noh(p["rho0"], p["u0"], p["p0"], symmetry_of(geometry)),
+    default_grid={"geometry": "radial1d", "r_max": 1.0},
+)

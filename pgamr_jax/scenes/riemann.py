@@ -4,6 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..boundary import Outflow
+from ..config.checks import real
+from ..config.schema import REQUIRED, STATE_1D, ParamSpec, SceneSchema, inside_axis0
 from ..exact import RiemannState, sample_riemann
 from ..physics import Params
 from ..state import State
@@ -42,3 +44,22 @@ class Riemann(AbstractScene):
         u = np.zeros((geometry.vector_dim,) + rho.shape)
         u[self.axis] = un
         return rho, u, p
+
+
+def _state(t) -> tuple[float, float, float]:
+    return (float(t["rho"]), float(t["u"]), float(t["p"]))
+
+
+SCHEMA = SceneSchema(
+    name="riemann",
+    description="1D Riemann problem (shock tube): left/right states separated at x0",
+    params={
+        "left": ParamSpec(REQUIRED, STATE_1D, "left state {rho > 0, u, p >= 0}"),
+        "right": ParamSpec(REQUIRED, STATE_1D, "right state {rho > 0, u, p >= 0}"),
+        "x0": ParamSpec(0.5, real(), "initial discontinuity position on axis 0, inside the grid"),
+    },
+    geometries=("cartesian1d", "cartesian2d"),
+    build=lambda p, cfg, geometry: Riemann(_state(p["left"]), _state(p["right"]), float(p["x0"])),
+    default_grid={"geometry": "cartesian1d", "lo": [0.0], "hi": [1.0]},
+    check_grid=inside_axis0("x0"),
+)

@@ -14,12 +14,15 @@ O(p0 / p2); p0 > 0 keeps a margin for the positivity floors in the gas ahead of 
 import jax.numpy as jnp
 import numpy as np
 
+from .. import metrics
 from ..boundary import Outflow, Reflect
-from ..exact import sedov_solution
+from ..config.checks import err, integer, real
+from ..config.schema import ParamSpec, SceneSchema
+from ..exact import SedovFunctions, sedov_shock, sedov_solution
 from ..geometry import Cartesian, Radial
 from ..state import State
 from .base import AbstractScene, centres
-from .noh import radius_and_direction
+from .noh import radius_and_direction, symmetry_of
 
 
 def _cell_size(geometry) -> float:
@@ -36,6 +39,7 @@ class Sedov(AbstractScene):
     k: int = 3
 
     name = "sedov"
+    radially_symmetric = True
 
     def boundaries(self, geometry):
         if isinstance(geometry, Radial):
@@ -71,3 +75,66 @@ class Sedov(AbstractScene):
         r, out = (np.asarray(a) for a in radius_and_direction(jnp.asarray(centres(geometry))))
         rho, ur, p = sedov_solution(r, t, gamma, self.k, self.e0, self.rho0, self.p0)
         return rho, ur[None] * out, p
+
+    def errors(self, result) -> dict[str, float]:
+        """Blast-wave metrics (`metrics.blast_metrics`: L1 of rho, u_r, p, shock radius and peak) against the
+        similarity solution, over the composite solution (one level: the grid's shape, whose symmetry they read)."""
+        levels, states = result.problem.levels, result.states
+        exact = [result.exact(k) for k in range(len(levels))]
+        finest = levels[-1].geometry
+        if len(levels) > 1:
+            pick = result.composite
+        else:  # keep the grid's shape (the 2D metrics read its symmetry)
+            pick = lambda fn: np.asarray(fn(0, states[0], finest))  # noqa: E731
+
+        def out_dir(g):
+            return np.asarray(radius_and_direction(g.centres(0))[1])
+
+        r = pick(lambda k, s, g: radius_and_direction(g.centres(0))[0])
+        u_r = pick(lambda k, s, g: np.sum(np.asarray(s.velocity()) * out_dir(g), axis=0))
+        u_r_ex = pick(lambda k, s, g: np.sum(exact[k][1] * out_dir(g), axis=0))
+        shock = sedov_shock(result.time, result.problem.cfg.physics.gamma, self.k, self.e0, self.rho0)
+        h = getattr(finest, "dr", None) or min(finest.spacing)
+        params = result.problem.params
+        return metrics.blast_metrics(
+            r,
+            pick(lambda k, s, g: s.rho),
+            pick(lambda k, s, g: exact[k][0]),
+            (u_r, u_r_ex),
+            (pick(lambda k, s, g: s.pressure(params)), pick(lambda k, s, g: exact[k][2])),
+            pick(lambda k, s, g: g.volumes(0)),
+            h,
+            shock.radius,
+            shock.rho,
+        )
+
+
+def _origin_on_grid(params, grid) -> None:
+    """Cross check: a Cartesian box either starts at the origin (a symmetry plane) or contains it."""
+    if grid.lo is None or grid.hi is None:
+        return
+    for a, (lo, hi) in enumerate(zip(grid.lo, grid.hi, strict=True)):
+        if not (lo == 0.0 or lo < 0.0 < hi):
+            raise err("grid.lo", f"axis {a} must start at 0 (a symmetry plane) or contain 0, got [{lo!r}, {hi!r}]")
+
+
+def _build(p, cfg, geometry) -> Sedov:
+    k = symmetry_of(geometry)
+    SedovFunctions(cfg.physics.gamma, k)  # refuses a gamma without a standard similarity solution
+    return Sedov(p["rho0"], p["e0"], p["p0"], int(p["cells"]), k)
+
+
+SCHEMA = SceneSchema(
+    name="sedov",
+    description="Sedov-Taylor blast wave: energy e0 released at the origin in gas at rest",
+    params={
+        "rho0": ParamSpec(1.0, real(gt=0), "ambient density, > 0"),
+        "e0": ParamSpec(1.0, real(gt=0), "blast energy of the whole symmetric problem, > 0"),
+        "p0": ParamSpec(1e-5, real(gt=0), "ambient pressure, > 0 (the exact solution is that of p0 = 0)"),
+        "cells": ParamSpec(1, integer(ge=1), "e0 fills the cells within this many cell widths of the origin"),
+    },
+    geometries=("radial1d", "cartesian2d"),
+    build=_build,
+    default_grid={"geometry": "radial1d", "r_max": 1.2},
+    check_grid=_origin_on_grid,
+)

@@ -4,6 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..boundary import Inflow, Outflow
+from ..config.checks import real
+from ..config.schema import ParamSpec, SceneSchema, inside_axis0
 from ..state import State
 from .base import AbstractScene, centres
 
@@ -34,3 +36,18 @@ class ShuOsher(AbstractScene):
         p = np.where(left, POST_SHOCK[2], 1.0)
         dt = params.gamma.dtype
         return State.from_primitives(params, jnp.asarray(rho, dt), jnp.asarray(u, dt), jnp.asarray(p, dt))
+
+
+SCHEMA = SceneSchema(
+    name="shu_osher",
+    description="Shu-Osher shock / entropy-wave interaction (Mach 3 shock into a sine density)",
+    params={
+        "amplitude": ParamSpec(0.2, real(ge=0, lt=1), "amplitude of the density sine, 0 <= a < 1"),
+        "wavenumber": ParamSpec(5.0, real(), "wavenumber of the density sine"),
+        "x0": ParamSpec(-4.0, real(), "initial shock position, inside the grid"),
+    },
+    geometries=("cartesian1d",),
+    build=lambda p, cfg, geometry: ShuOsher(p["amplitude"], p["wavenumber"], p["x0"]),
+    default_grid={"geometry": "cartesian1d", "lo": [-5.0], "hi": [5.0]},
+    check_grid=inside_axis0("x0"),
+)

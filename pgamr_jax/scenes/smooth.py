@@ -4,6 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..boundary import Periodic
+from ..config.checks import err, integer, real, vector
+from ..config.schema import ParamSpec, SceneSchema, inside_box
 from ..state import State
 from .base import AbstractScene, centres
 
@@ -91,3 +93,52 @@ class IsentropicVortex(AbstractScene):
 
     def exact(self, geometry, t, gamma):
         return self._fields(geometry, t, gamma)
+
+
+def _check_entropy_wave(params) -> None:
+    a, rho0 = params["amplitude"], params["rho0"]
+    if not 0.0 <= a < rho0:
+        raise err("scene.amplitude", f"must satisfy 0 <= amplitude < rho0 ({rho0!r}), got {a!r}")
+
+
+def _domain(cfg):
+    """The config's whole domain: the periodic box, also for a fine block's geometry."""
+    return (tuple(cfg.grid.lo), tuple(cfg.grid.hi))
+
+
+SCHEMAS = (
+    SceneSchema(
+        name="entropy_wave",
+        description="smooth density wave advected at constant velocity and pressure (exact: translation)",
+        params={
+            "rho0": ParamSpec(1.0, real(gt=0), "mean density, > 0"),
+            "amplitude": ParamSpec(0.2, real(), "density amplitude, 0 <= amplitude < rho0"),
+            "u": ParamSpec(1.0, real(), "advection velocity along x"),
+            "v": ParamSpec(0.0, real(), "advection velocity along y (2D only)"),
+            "p": ParamSpec(1.0, real(gt=0), "uniform pressure, > 0"),
+            "periods": ParamSpec(1, integer(ge=1), "number of wavelengths across the domain, >= 1"),
+        },
+        geometries=("cartesian1d", "cartesian2d"),
+        build=lambda p, cfg, geometry: EntropyWave(
+            p["rho0"], p["amplitude"], p["u"], p["v"], p["p"], int(p["periods"]), _domain(cfg)
+        ),
+        default_grid={"geometry": "cartesian1d", "lo": [0.0], "hi": [1.0]},
+        check=_check_entropy_wave,
+    ),
+    SceneSchema(
+        name="isentropic_vortex",
+        description="isentropic vortex advected by a uniform flow (exact: translation)",
+        params={
+            "beta": ParamSpec(5.0, real(ge=0), "vortex strength, >= 0"),
+            "u_inf": ParamSpec(1.0, real(), "free-stream velocity along x"),
+            "v_inf": ParamSpec(1.0, real(), "free-stream velocity along y"),
+            "centre": ParamSpec([0.0, 0.0], vector(2), "[x, y] initial vortex centre, inside the grid"),
+        },
+        geometries=("cartesian2d",),
+        build=lambda p, cfg, geometry: IsentropicVortex(
+            p["beta"], p["u_inf"], p["v_inf"], tuple(p["centre"]), _domain(cfg)
+        ),
+        default_grid={"geometry": "cartesian2d", "lo": [-5.0, -5.0], "hi": [5.0, 5.0]},
+        check_grid=inside_box("centre", strict=False),
+    ),
+)

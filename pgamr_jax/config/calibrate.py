@@ -2,8 +2,8 @@
 
 A calibration config is a run config (its run is the first term of the loss, and its ``[viscosity]`` and
 ``[physics]`` give the start) plus this table; ``pgamr run`` ignores the table, so ``pgamr run CONFIG`` runs the
-starting point. Further runs join the loss through ``also``, sharing the calibrated parameters. Plain Python, no
-JAX, like `config.py`, whose checkers it uses; cross-checks that need the runs (fixed dt, a Noh scene for
+starting point. Further runs join the loss through ``also``, sharing the calibrated parameters. Plain Python, built
+on `checks`; cross-checks that need the runs (fixed dt, a Noh scene for
 ``rel_l1_rho``) are done when the objective is built (`calibrate.build_objective`).
 
 Keys (defaults)::
@@ -25,7 +25,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .config import ConfigError, _as_str, _as_table, _choice, _err, _integer, _join, _no_unknown, _real
+from .checks import ConfigError, as_str, as_table, choice, err, integer, join, no_unknown, real
 
 FREE_PARAMS: tuple[str, ...] = ("c_q", "c_l", "g1", "g2", "c_4", "gamma")
 """Coefficients that can be calibrated (the fields of `physics.Params`)."""
@@ -44,17 +44,17 @@ class AlsoRun:
 
     @staticmethod
     def parse(path: str, value: Any) -> AlsoRun:
-        table = _as_table(path, value)
-        _no_unknown(table, path, ["config", "weight", "set"])
+        table = as_table(path, value)
+        no_unknown(table, path, ["config", "weight", "set"])
         if "config" not in table:
-            raise _err(_join(path, "config"), "missing")
+            raise err(join(path, "config"), "missing")
         sets = table.get("set", [])
         if not isinstance(sets, (list, tuple)):
-            raise _err(_join(path, "set"), f"expected a list of KEY=VALUE strings, got {sets!r}")
+            raise err(join(path, "set"), f"expected a list of KEY=VALUE strings, got {sets!r}")
         return AlsoRun(
-            _as_str(_join(path, "config"), table["config"]),
-            _real(gt=0)(_join(path, "weight"), table.get("weight", 1.0)),
-            tuple(_as_str(f"{_join(path, 'set')}[{i}]", s) for i, s in enumerate(sets)),
+            as_str(join(path, "config"), table["config"]),
+            real(gt=0)(join(path, "weight"), table.get("weight", 1.0)),
+            tuple(as_str(f"{join(path, 'set')}[{i}]", s) for i, s in enumerate(sets)),
         )
 
 
@@ -63,18 +63,27 @@ class CalibrateConfig:
     """``[calibrate]``: the calibrated coefficients, the optimiser, the loss and its further runs."""
 
     params: tuple[str, ...] = ("c_q", "c_l", "g1", "g2")
+    """the coefficients calibrated, from c_q, c_l, g1, g2, c_4, gamma"""
     iterations: int = 40
+    """optimiser steps (each one value-and-gradient of the whole loss), >= 1"""
     learning_rate: float = 0.05
+    """of the optimiser, on the unconstrained variables, > 0"""
     optimizer: str = "adam"
+    """adam or sgd (optax)"""
     loss: str = "l1_rho"
+    """l1_rho (volume-weighted L1 of density) or rel_l1_rho (Noh's, r < 0.8)"""
     weight: float = 1.0
+    """weight of this config's run in the loss, > 0"""
     floor: float = 1e-3
+    """smallest start value of a coefficient (softplus cannot reach 0), > 0"""
     segment: int = 0
+    """checkpoint segment length of the time loop; 0: every step"""
     also: tuple[AlsoRun, ...] = ()
+    """further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"]}]"""
 
     @staticmethod
     def parse(value: Mapping[str, Any]) -> CalibrateConfig:
-        table = _as_table("calibrate", value)
+        table = as_table("calibrate", value)
         names = [
             "params",
             "iterations",
@@ -86,26 +95,26 @@ class CalibrateConfig:
             "segment",
             "also",
         ]
-        _no_unknown(table, "calibrate", names)
+        no_unknown(table, "calibrate", names)
         d = CalibrateConfig()
         params = table.get("params", list(d.params))
         if not isinstance(params, (list, tuple)) or not params:
-            raise _err("calibrate.params", f"expected a non-empty list of names, got {params!r}")
-        checked = tuple(_choice(FREE_PARAMS)(f"calibrate.params[{i}]", p) for i, p in enumerate(params))
+            raise err("calibrate.params", f"expected a non-empty list of names, got {params!r}")
+        checked = tuple(choice(FREE_PARAMS)(f"calibrate.params[{i}]", p) for i, p in enumerate(params))
         if len(set(checked)) != len(checked):
-            raise _err("calibrate.params", f"names must not repeat, got {list(checked)!r}")
+            raise err("calibrate.params", f"names must not repeat, got {list(checked)!r}")
         also = table.get("also", [])
         if not isinstance(also, (list, tuple)):
-            raise _err("calibrate.also", f"expected a list of tables, got {also!r}")
+            raise err("calibrate.also", f"expected a list of tables, got {also!r}")
         return CalibrateConfig(
             params=checked,
-            iterations=_integer(ge=1)("calibrate.iterations", table.get("iterations", d.iterations)),
-            learning_rate=_real(gt=0)("calibrate.learning_rate", table.get("learning_rate", d.learning_rate)),
-            optimizer=_choice(OPTIMIZERS)("calibrate.optimizer", table.get("optimizer", d.optimizer)),
-            loss=_choice(LOSSES)("calibrate.loss", table.get("loss", d.loss)),
-            weight=_real(gt=0)("calibrate.weight", table.get("weight", d.weight)),
-            floor=_real(gt=0)("calibrate.floor", table.get("floor", d.floor)),
-            segment=_integer(ge=0)("calibrate.segment", table.get("segment", d.segment)),
+            iterations=integer(ge=1)("calibrate.iterations", table.get("iterations", d.iterations)),
+            learning_rate=real(gt=0)("calibrate.learning_rate", table.get("learning_rate", d.learning_rate)),
+            optimizer=choice(OPTIMIZERS)("calibrate.optimizer", table.get("optimizer", d.optimizer)),
+            loss=choice(LOSSES)("calibrate.loss", table.get("loss", d.loss)),
+            weight=real(gt=0)("calibrate.weight", table.get("weight", d.weight)),
+            floor=real(gt=0)("calibrate.floor", table.get("floor", d.floor)),
+            segment=integer(ge=0)("calibrate.segment", table.get("segment", d.segment)),
             also=tuple(AlsoRun.parse(f"calibrate.also[{i}]", a) for i, a in enumerate(also)),
         )
 

@@ -1,0 +1,334 @@
+"""The tables of a run config as frozen dataclasses that check themselves when built.
+
+Each table normalises its values (ints to floats, lists to tuples) and raises a one-line `ConfigError` naming the
+key. The names a table accepts come from the modules that own them: remeshing kernels and limiters from
+`pgamr_jax.remeshing`, scenes from `pgamr_jax.scenes`, the hyperviscosity default from `physics`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..hierarchy import block_cells
+from ..physics import HYPERVISCOSITY
+from ..remeshing import KERNELS as _KERNEL_REGISTRY
+from ..remeshing import LEGACY_KERNELS
+from ..remeshing import LIMITERS as _LIMITER_REGISTRY
+from ..scenes.registry import SCENES
+from .checks import (
+    ConfigError,
+    as_bool,
+    as_int,
+    as_str,
+    choice,
+    err,
+    freeze,
+    integer,
+    is_int,
+    real,
+    show,
+    vector,
+)
+from .schema import SceneSchema
+
+__all__ = [
+    "GEOMETRIES",
+    "KERNELS",
+    "LIMITERS",
+    "MAPPED_GEOMETRIES",
+    "RADIAL_K",
+    "RK_METHODS",
+    "GridConfig",
+    "NumericsConfig",
+    "OutputConfig",
+    "ParallelConfig",
+    "PhysicsConfig",
+    "PrecisionConfig",
+    "RefinementConfig",
+    "SceneConfig",
+    "TimeConfig",
+    "ViscosityConfig",
+    "check_block",
+    "scene_schema",
+]
+
+GEOMETRIES: tuple[str, ...] = ("cartesian1d", "cartesian2d", "polar2d", "radial1d")
+RK_METHODS: tuple[str, ...] = ("rk2", "rk4")
+KERNELS: tuple[str, ...] = tuple(_KERNEL_REGISTRY)
+"""`numerics.kernel`: the names of `pgamr_jax.remeshing.KERNELS`."""
+LIMITERS: tuple[str, ...] = tuple(_LIMITER_REGISTRY)
+"""`numerics.limiter`: the names of `pgamr_jax.remeshing.LIMITERS`."""
+MAPPED_GEOMETRIES: tuple[str, ...] = ("polar2d", "radial1d")
+"""Geometries with a radial axis from r = 0, mapped to a uniform logical grid (a block is a disc; the bounded
+limiter for them is `bounded_mapped`)."""
+RADIAL_K: tuple[int, ...] = (1, 2, 3)
+"""Radial symmetry index: 1 planar, 2 cylindrical, 3 spherical."""
+
+_N_LEN = {"cartesian1d": 1, "cartesian2d": 2, "polar2d": 1, "radial1d": 1}
+_BOX_DIM = {"cartesian1d": 1, "cartesian2d": 2}
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+def scene_schema(name: Any) -> SceneSchema:
+    """The schema of scene ``name``, or a ConfigError listing the known scenes."""
+    name = as_str("scene.name", name)
+    if name not in SCENES:
+        raise err("scene.name", f"unknown scene {show(name)} (known: {', '.join(SCENES)})")
+    return SCENES[name]
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """``[scene]``: the scene name and its validated parameters (defaults filled in)."""
+
+    name: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        schema = scene_schema(self.name)
+        _set(self, "params", types.MappingProxyType(schema.validate(self.params or {})))
+
+    def __hash__(self) -> int:
+        return hash((self.name, freeze(self.params)))
+
+    @property
+    def schema(self) -> SceneSchema:
+        """The scene's schema (its parameters, checks and ``build``)."""
+        return SCENES[self.name]
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """``[physics]``: ideal-gas ratio of specific heats."""
+
+    gamma: float = 1.4
+    """ratio of specific heats, > 1"""
+
+    def __post_init__(self) -> None:
+        _set(self, "gamma", real(gt=1)("physics.gamma", self.gamma))
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """``[grid]``: geometry and resolution of the particle-grid.
+
+    ``n`` has one entry per axis for cartesian grids and the radial count only for polar2d
+    (the angular count is ``n_theta``). ``lo``/``hi`` are for cartesian grids, ``r_max`` for
+    polar2d / radial1d, ``k`` (1 planar, 2 cylindrical, 3 spherical) for radial1d only.
+    """
+
+    geometry: str
+    """the mapping of the logical grid (default: the scene's)"""
+    n: tuple[int, ...]
+    """cells per axis, each >= 8 (polar2d: the radial count only)"""
+    lo: tuple[float, ...] | None = None
+    """lower corner of a cartesian box, one number per axis"""
+    hi: tuple[float, ...] | None = None
+    """upper corner of a cartesian box, each > lo"""
+    r_max: float | None = None
+    """outer radius of polar2d / radial1d, > 0"""
+    n_theta: int | None = None
+    """polar2d: angular cells, even, >= 8"""
+    k: int | None = None
+    """radial1d: 1 planar, 2 cylindrical (default), 3 spherical"""
+
+    def __post_init__(self) -> None:
+        geo = choice(GEOMETRIES)("grid.geometry", self.geometry)
+        _set(self, "geometry", geo)
+
+        n = self.n
+        if not isinstance(n, (list, tuple)) or not all(is_int(v) for v in n):
+            raise err("grid.n", f"expected a list of integers, got {show(n)}")
+        if len(n) != _N_LEN[geo]:
+            count = "1 entry" if _N_LEN[geo] == 1 else f"{_N_LEN[geo]} entries"
+            raise err("grid.n", f"{geo} needs {count}, got {show(n)}")
+        for v in n:
+            if v < 8:
+                raise err("grid.n", f"each entry must be an integer >= 8, got {v}")
+        _set(self, "n", tuple(int(v) for v in n))
+
+        def refuse(name: str, hint: str) -> None:
+            if getattr(self, name) is not None:
+                raise err(f"grid.{name}", f"not allowed for geometry {geo} ({hint})")
+
+        def need(name: str) -> Any:
+            value = getattr(self, name)
+            if value is None:
+                raise err(f"grid.{name}", f"missing (required for geometry {geo})")
+            return value
+
+        if geo in _BOX_DIM:
+            for name in ("r_max", "n_theta", "k"):
+                refuse(name, "use lo/hi")
+            lo = vector(_BOX_DIM[geo])("grid.lo", need("lo"))
+            hi = vector(_BOX_DIM[geo])("grid.hi", need("hi"))
+            if not all(h > l for l, h in zip(lo, hi, strict=True)):
+                got = f"lo={list(lo)!r}, hi={list(hi)!r}"
+                raise err("grid.hi", f"each entry must be > the grid.lo entry, got {got}")
+            _set(self, "lo", lo)
+            _set(self, "hi", hi)
+            return
+
+        for name in ("lo", "hi"):
+            refuse(name, "use r_max")
+        _set(self, "r_max", real(gt=0)("grid.r_max", need("r_max")))
+        if geo == "polar2d":
+            refuse("k", "k is for radial1d")
+            nt = as_int("grid.n_theta", need("n_theta"))
+            if nt < 8 or nt % 2:
+                raise err("grid.n_theta", f"must be an even integer >= 8, got {nt}")
+            _set(self, "n_theta", nt)
+        else:
+            refuse("n_theta", "n_theta is for polar2d")
+            k = 2 if self.k is None else as_int("grid.k", self.k)
+            if k not in RADIAL_K:
+                raise err("grid.k", f"must be one of {', '.join(map(str, RADIAL_K))}, got {k}")
+            _set(self, "k", k)
+
+    @property
+    def ndim(self) -> int:
+        """Spatial dimension of the grid (1 or 2)."""
+        return 2 if self.geometry in ("cartesian2d", "polar2d") else 1
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    """``[time]``: final time and either a CFL number or a fixed time step."""
+
+    t_end: float
+    """final time, > 0"""
+    cfl: float | None = None
+    """CFL number, 0 < cfl < 1 (exactly one of cfl and dt)"""
+    dt: float | None = None
+    """fixed time step, > 0 (exactly one of cfl and dt)"""
+
+    def __post_init__(self) -> None:
+        _set(self, "t_end", real(gt=0)("time.t_end", self.t_end))
+        if (self.cfl is None) == (self.dt is None):
+            raise ConfigError("time: give exactly one of 'cfl' and 'dt'")
+        if self.cfl is not None:
+            _set(self, "cfl", real(gt=0, lt=1)("time.cfl", self.cfl))
+        if self.dt is not None:
+            _set(self, "dt", real(gt=0)("time.dt", self.dt))
+
+
+def _kernel(path: str, value: Any) -> str:
+    """`numerics.kernel`, refusing an old combined kernel-and-limiter name with its new spelling."""
+    if isinstance(value, str) and value in LEGACY_KERNELS:
+        kernel, limiter = LEGACY_KERNELS[value]
+        raise err(path, f'"{value}" is now numerics.kernel = "{kernel}" with numerics.limiter = "{limiter}"')
+    return choice(KERNELS)(path, value)
+
+
+@dataclass(frozen=True)
+class NumericsConfig:
+    """``[numerics]``: Runge-Kutta scheme, remeshing kernel and the limiter of the remeshed state."""
+
+    rk: str = "rk2"
+    """Runge-Kutta scheme"""
+    kernel: str = "mp4"
+    """remeshing kernel: mp4 (M'4, third order) or bspline4 (cubic B-spline, positive)"""
+    limiter: str = "none"
+    """what keeps the remeshed state admissible at strong shocks (`pgamr_jax/remeshing/registry.py`); none: the
+    kernel alone"""
+
+    def __post_init__(self) -> None:
+        _set(self, "rk", choice(RK_METHODS)("numerics.rk", self.rk))
+        _set(self, "kernel", _kernel("numerics.kernel", self.kernel))
+        _set(self, "limiter", choice(LIMITERS)("numerics.limiter", self.limiter))
+
+
+@dataclass(frozen=True)
+class ViscosityConfig:
+    """``[viscosity]``: artificial viscosity coefficients (quadratic, linear, g1, g2, the acoustic hyperviscosity
+    c_4), all >= 0."""
+
+    c_q: float = 1.0
+    """quadratic artificial viscosity"""
+    c_l: float = 0.5
+    """linear artificial viscosity"""
+    g1: float = 0.0
+    """Noh's heat flux, sound-speed term"""
+    g2: float = 0.0
+    """Noh's heat flux, compression term"""
+    c_4: float = HYPERVISCOSITY
+    """acoustic hyperviscosity (`physics.HYPERVISCOSITY`)"""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _set(self, f.name, real(ge=0)(f"viscosity.{f.name}", getattr(self, f.name)))
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """``[output]``: snapshot directory and interval in simulated time (both optional)."""
+
+    dir: str | None = None
+    """output directory (`pgamr run --out` wins)"""
+    every: float | None = None
+    """snapshot interval in simulated time, > 0"""
+
+    def __post_init__(self) -> None:
+        if self.dir is not None:
+            as_str("output.dir", self.dir)
+        if self.every is not None:
+            _set(self, "every", real(gt=0)("output.every", self.every))
+
+
+@dataclass(frozen=True)
+class PrecisionConfig:
+    """``[precision]``: run in float64 (``x64 = true``) or float32."""
+
+    x64: bool = True
+    """float64 (true) or float32 (false)"""
+
+    def __post_init__(self) -> None:
+        as_bool("precision.x64", self.x64)
+
+
+@dataclass(frozen=True)
+class RefinementConfig:
+    """``[refinement]``: a static fine block refined ``ratio`` times in space and time (the paper: 8).
+
+    ``extent``: on cartesian grids lo, hi per axis (edges on coarse cell faces); on polar2d and radial1d the block
+    radius R_f (the fine level is r < R_f, on polar2d the whole circle, refined in r only)."""
+
+    ratio: int = 2
+    """refinement ratio in space and time, >= 2"""
+    extent: tuple[float, ...] = ()
+    """cartesian: lo, hi per axis on coarse faces; polar2d / radial1d: the block radius R_f"""
+
+    def __post_init__(self) -> None:
+        _set(self, "ratio", integer(ge=2)("refinement.ratio", self.ratio))
+        _set(self, "extent", vector()("refinement.extent", self.extent))
+
+
+@dataclass(frozen=True)
+class ParallelConfig:
+    """``[parallel]``: cut logical axis 0 (x, or r) into ``devices`` slabs, one per device: of the level, or of the
+    fine level of a two-level run (`pgamr_jax/sharding.py`); 1 runs on one device."""
+
+    devices: int = 1
+    """devices (slabs along axis 0), >= 1"""
+
+    def __post_init__(self) -> None:
+        _set(self, "devices", integer(ge=1)("parallel.devices", self.devices))
+
+
+def check_block(ref: RefinementConfig, grid: GridConfig) -> None:
+    """The fine block lies inside the domain, on coarse cell faces (`hierarchy.block_cells`, the solver's rule)."""
+    if grid.geometry in MAPPED_GEOMETRIES:
+        box = ((0.0, grid.r_max, grid.n[0]),)
+    else:
+        box = tuple(zip(grid.lo, grid.hi, grid.n, strict=True))
+    try:
+        block_cells(ref.extent, box, disc=grid.geometry in MAPPED_GEOMETRIES)
+    except ValueError as exc:
+        raise ConfigError(exc) from None
