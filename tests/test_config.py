@@ -206,6 +206,7 @@ def test_scene_registry_is_documented() -> None:
         "isentropic_vortex",
         "noh",
         "sedov",
+        "woodward_colella",
     }
 
 

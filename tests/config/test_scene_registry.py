@@ -36,7 +36,7 @@ def test_every_scene_file_declares_its_schemas():
         schemas = getattr(module, "SCHEMAS", ()) + ((module.SCHEMA,) if hasattr(module, "SCHEMA") else ())
         assert schemas, name
         declared += [s.name for s in schemas]
-    assert sorted(declared) == sorted(SCENES)
+    assert sorted(declared) == sorted(SCENES) and "woodward_colella" in SCENES
     assert all(isinstance(s, SceneSchema) for s in SCENES.values())
 
 
