@@ -130,9 +130,9 @@ def test_runs_that_need_the_repair(preset, overrides, monkeypatch):
         assert errs["l1_rho"] < 2.5e-3
     else:
         assert errs["rel_l1_rho"] < 6e-3
-    with_repair = runner.remesher_for
+    with_repair = runner.remesher_for  # build() looks it up in runner/problem.py
     monkeypatch.setattr(
-        runner, "remesher_for", lambda c, g: dataclasses.replace(with_repair(c, g), repair_particles=False)
+        runner.problem, "remesher_for", lambda c, g: dataclasses.replace(with_repair(c, g), repair_particles=False)
     )
     assert run(cfg).failure is not None
 

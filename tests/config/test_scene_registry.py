@@ -62,14 +62,14 @@ def test_scenes_import_before_the_config():
     assert int(out.stdout) == len(SCENES)
 
 
-def _top_imports(path: Path, package: str) -> set[str]:
-    """Modules of pgamr_jax that ``path`` imports at module level (not inside functions), as dotted names."""
-    tree = ast.parse(path.read_text())
-    here = package.split(".")
+def _top_imports(path: Path) -> set[str]:
+    """Modules of pgamr_jax that ``path`` imports at module level (not inside functions), as dotted names (and
+    each imported name appended, since ``from . import x`` may name a module)."""
+    package = list(path.resolve().relative_to(PACKAGE.parent).parent.parts)
     found = set()
-    for node in tree.body:
+    for node in ast.parse(path.read_text()).body:
         if isinstance(node, ast.ImportFrom):
-            base = here[: len(here) - node.level + 1] if node.level else []
+            base = package[: len(package) - node.level + 1] if node.level else []
             mod = ".".join(base + ([node.module] if node.module else []))
             found.add(mod)
             found.update(f"{mod}.{a.name}" for a in node.names)
@@ -81,8 +81,7 @@ def _top_imports(path: Path, package: str) -> set[str]:
 def test_config_modules_import_in_one_direction():
     modules = {p.stem: p for p in (PACKAGE / "config").glob("*.py") if p.stem != "__init__"}
     graph = {
-        name: {m.split(".")[2] for m in _top_imports(p, "pgamr_jax.config") if m.startswith("pgamr_jax.config.")}
-        & set(modules)
+        name: {m.split(".")[2] for m in _top_imports(p) if m.startswith("pgamr_jax.config.")} & set(modules)
         for name, p in modules.items()
     }
     order = ["checks", "schema", "tables", "calibrate", "writing", "loading", "reference"]
@@ -93,13 +92,15 @@ def test_config_modules_import_in_one_direction():
 
 @pytest.mark.parametrize("module", ["physics", "hierarchy", "step", "driver", "remeshing/registry"])
 def test_numerics_do_not_import_the_config(module):
-    imports = _top_imports(PACKAGE / f"{module}.py", "pgamr_jax." + module.replace("/", "."))
+    imports = _top_imports(PACKAGE / f"{module}.py")
     assert not any(m.startswith("pgamr_jax.config") for m in imports), imports
 
 
 def test_runner_names_no_scene():
     """Errors and figures are the scene's: the runner imports no scene file but the abstract base."""
-    imports = _top_imports(PACKAGE / "runner.py", "pgamr_jax.runner")
+    imports = set()
+    for path in (PACKAGE / "runner").glob("*.py"):
+        imports |= _top_imports(path)
     scenes = {m for m in imports if m.startswith("pgamr_jax.scenes")}
     assert scenes == {"pgamr_jax.scenes.base", "pgamr_jax.scenes.base.AbstractScene"}
 

@@ -1,0 +1,139 @@
+"""Config -> Problem: the one place that turns config strings into numerics objects (geometry, boundaries,
+remesher, scheme, scene) and places a run on its devices."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..config import MAPPED_GEOMETRIES, Config, ConfigError
+from ..driver import Stepper, TimeControl
+from ..geometry import Cartesian, Polar, Radial
+from ..geometry.base import AbstractGeometry
+from ..hierarchy import Levels, TwoLevel, block_axes
+from ..physics import Params
+from ..remeshing import make_remesher
+from ..rk import SCHEMES
+from ..scenes.base import AbstractScene
+from ..sharding import ShardedLevel, ShardedTwoLevel, decompose, decompose_two
+from ..state import State
+from ..step import LevelSolver
+
+
+def make_geometry(cfg: Config) -> AbstractGeometry:
+    g = cfg.grid
+    if g.geometry in ("cartesian1d", "cartesian2d"):
+        return Cartesian(tuple(g.n), tuple(g.lo), tuple(g.hi))
+    if g.geometry == "radial1d":
+        return Radial(g.n[0], g.r_max, g.k)
+    if g.geometry == "polar2d":
+        return Polar(g.n[0], g.n_theta, g.r_max)
+    raise NotImplementedError(f"grid.geometry: '{g.geometry}' is not implemented yet")
+
+
+def positivity_advice(cfg: Config, code: int) -> str | None:
+    """What to rerun with when a run whose remeshing has no positivity limiter lost rho > 0 or p >= 0 (failure
+    codes 2, 3): plain remeshing stops in the first steps of strong shocks (123, Toro 3-4, LeBlanc)."""
+    if code not in (2, 3) or cfg.numerics.limiter != "none":
+        return None
+    limiter = "bounded_mapped" if cfg.grid.geometry in MAPPED_GEOMETRIES else "bounded"
+    return (
+        f'numerics.limiter = "{cfg.numerics.limiter}" does not keep rho and p positive at strong shocks: rerun with '
+        f"--set numerics.limiter={limiter}"
+    )
+
+
+def remesher_for(cfg: Config, geometry: AbstractGeometry):
+    """The remesher of `numerics.kernel` and `numerics.limiter` (`remeshing.make_remesher`); a limited one splits
+    its limiter between the axes by their fluxes where the geometry asks (polar grids: a symmetric run is then its
+    radial1d model, docs/design-decisions.md)."""
+    remesher = make_remesher(cfg.numerics.kernel, cfg.numerics.limiter)
+    if cfg.numerics.limiter != "none" and geometry.limiter_splits_by_flux:
+        remesher = dataclasses.replace(remesher, split_by_flux=True)
+    return remesher
+
+
+def dtype_of(cfg: Config):
+    return jnp.float64 if cfg.precision.x64 else jnp.float32
+
+
+def make_params(cfg: Config) -> Params:
+    v = cfg.viscosity
+    return Params.make(cfg.physics.gamma, v.c_q, v.c_l, v.g1, v.g2, v.c_4, dtype=dtype_of(cfg))
+
+
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """Everything a run needs, built from a config."""
+
+    cfg: Config
+    scene: AbstractScene
+    solver: Stepper
+    params: Params
+    time: TimeControl
+    initial: State | Levels
+
+    @property
+    def whole(self) -> LevelSolver | TwoLevel:
+        """The stepper of the whole grid (a decomposed run's solver, undecomposed)."""
+        s = self.solver
+        if isinstance(s, ShardedLevel):
+            return s.solver
+        return s.two if isinstance(s, ShardedTwoLevel) else s
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        """The level solvers, coarse first."""
+        s = self.whole
+        return (s.coarse, s.fine) if isinstance(s, TwoLevel) else (s,)
+
+    @property
+    def owned(self) -> tuple[np.ndarray, ...]:
+        """Per level, the cells that belong to the composite solution."""
+        s = self.whole
+        if isinstance(s, TwoLevel):
+            return (np.asarray(s.coarse_owned), np.asarray(s.fine_owned))
+        return (np.ones(s.geometry.shape, bool),)
+
+    @property
+    def geometry(self) -> AbstractGeometry:
+        """The coarse (or only) level's geometry: the whole domain."""
+        return self.levels[0].geometry
+
+    @property
+    def substeps(self) -> tuple[int, ...]:
+        """Steps each level takes per step of the run."""
+        s = self.whole
+        return (1, s.time_ratio) if isinstance(s, TwoLevel) else (1,)
+
+
+def build(cfg: Config) -> Problem:
+    """Turn a config into numerics objects. Needs jax's x64 flag set as cfg.precision asks (see `set_precision`)."""
+    if cfg.precision.x64 and not jax.config.jax_enable_x64:
+        raise RuntimeError("precision.x64 = true but jax_enable_x64 is off: call pgamr_jax.set_precision(cfg)")
+    geometry = make_geometry(cfg)
+    scene = cfg.scene.schema.build(cfg.scene.params, cfg, geometry)
+    solver = LevelSolver(geometry, scene.boundaries(geometry), remesher_for(cfg, geometry), SCHEMES[cfg.numerics.rk])
+    params = make_params(cfg)
+    tc = TimeControl(t_end=cfg.time.t_end, dt=cfg.time.dt, cfl=cfg.time.cfl)
+    if cfg.refinement is None:
+        stepper, initial, split = solver, scene.initial(geometry, params), decompose
+    else:
+        ref = cfg.refinement
+        stepper = TwoLevel.build(solver, block_axes(geometry, tuple(ref.extent), ref.ratio))
+        initial, split = stepper.initial(lambda g: scene.initial(g, params)), decompose_two
+    if cfg.devices > 1:
+        try:
+            stepper = split(stepper, cfg.devices)
+        except ValueError as err:
+            raise ConfigError(err) from None
+        initial = stepper.place(initial)
+    return Problem(cfg, scene, stepper, params, tc, initial)
+
+
+def set_precision(cfg: Config) -> None:
+    """Set jax's float64 flag as the config asks (the library never does it on import)."""
+    jax.config.update("jax_enable_x64", bool(cfg.precision.x64))

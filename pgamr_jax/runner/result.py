@@ -1,0 +1,137 @@
+"""A finished (or stopped) run: its state, per-level fields, exact solution, errors and outputs.
+
+Error metrics are the scene's (`AbstractScene.errors`); summary, figures and files are written by `report.py`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .. import io
+from ..config import config_to_toml
+from ..driver import Carry, RunTimings, levels_of
+from ..geometry import Polar, Radial
+from ..hierarchy import Levels
+from ..state import State
+from .problem import Problem
+from .report import figures, summary, write_outputs
+
+
+@dataclasses.dataclass(frozen=True)
+class Result:
+    """A finished (or stopped) run: final state, time, steps, timings, failure message (None if fine)."""
+
+    problem: Problem
+    carry: Carry
+    timings: RunTimings
+    failure: str | None
+    start_step: int = 0
+
+    @property
+    def state(self) -> State | Levels:
+        return self.carry.state
+
+    @property
+    def states(self) -> tuple[State, ...]:
+        """Per-level states, coarse first."""
+        return levels_of(self.carry.state)
+
+    @property
+    def time(self) -> float:
+        return float(self.carry.t)
+
+    @property
+    def steps(self) -> int:
+        return int(self.carry.step)
+
+    def exact(self, level: int = 0):
+        """Exact primitives (rho, u, p) on a level at the final time, or None."""
+        p = self.problem
+        return p.scene.exact(p.levels[level].geometry, self.time, p.cfg.physics.gamma)
+
+    def composite(self, fn) -> np.ndarray:
+        """fn(level index, state, geometry) -> cell array, over the owned cells of every level, concatenated."""
+        parts = []
+        for k, (solver, st, own) in enumerate(zip(self.problem.levels, self.states, self.problem.owned, strict=True)):
+            parts.append(np.asarray(fn(k, st, solver.geometry))[..., own])
+        return np.concatenate(parts, axis=-1)
+
+    def errors(self) -> dict[str, float]:
+        """The error metrics that the scene supports (`AbstractScene.errors`), over the composite solution; empty
+        without an exact solution."""
+        if self.exact() is None:
+            return {}
+        return self.problem.scene.errors(self)
+
+    def cell_updates_per_s(self) -> float:
+        p = self.problem
+        per_step = sum(int(np.prod(lv.geometry.shape)) * n for lv, n in zip(p.levels, p.substeps, strict=True))
+        return per_step * (self.steps - self.start_step) / max(self.timings.wall_s, 1e-12)
+
+    def level_data(self) -> tuple[io.LevelData, ...]:
+        """Every level's fields, coordinates, owned mask and conserved state (for restarts)."""
+        return tuple(self._level_data(k) for k in range(len(self.problem.levels)))
+
+    def _level_data(self, k: int) -> io.LevelData:
+        p = self.problem
+        geo = p.levels[k].geometry
+        s = self.states[k]
+        x = np.asarray(geo.centres(0))
+        if isinstance(geo, Radial):
+            coords = {"r": x[0]}
+        elif isinstance(geo, Polar):
+            theta = np.broadcast_to(np.arctan2(x[1], x[0]) % (2 * np.pi), geo.shape)
+            coords = {"x": x[0], "y": x[1], "r": np.hypot(x[0], x[1]), "theta": theta}
+        else:
+            coords = {"x": x[0]} if geo.ndim == 1 else {"x": x[0], "y": x[1]}
+        return io.LevelData(
+            geometry=geo.name,
+            rho=np.asarray(s.rho),
+            p=np.asarray(s.pressure(p.params)),
+            e=np.asarray(s.internal_energy(p.params)),
+            u=np.moveaxis(np.asarray(s.velocity()), 0, -1),
+            volume=np.asarray(geo.volumes(0)),
+            owned=p.owned[k],
+            coords=coords,
+            conserved={"rho": np.asarray(s.rho), "mom": np.asarray(s.mom), "ener": np.asarray(s.ener)},
+        )
+
+    def fields(self, level: int = 0) -> dict[str, np.ndarray]:
+        """A level's cell fields as numpy: rho, u (trailing axis = component), p, e, volume, owned, and the
+        cell-centre coordinates (x; x, y; r; r, theta, as the geometry has them)."""
+        d = self.level_data()[level]
+        return {"rho": d.rho, "u": d.u, "p": d.p, "e": d.e, "volume": d.volume, "owned": d.owned, **d.coords}
+
+    def summary(self) -> dict:
+        """The summary.json contents (timings, errors, status)."""
+        return summary(self)
+
+    def figures(self) -> dict[str, Figure]:
+        """The run's figures by file name (what `write_outputs` saves), for display in a notebook."""
+        return figures(self)
+
+    def plot(self) -> Figure:
+        """The main figure: rho, u, p, e against x or r with the exact solution (1D, and 2D Noh), else the
+        density map."""
+        figs = self.figures()
+        return figs.get("profiles.png", figs.get("density.png"))
+
+    def write(self, out_dir: str | os.PathLike) -> list[Path]:
+        """final.h5 (or last_good.h5), summary.json and the figures in out_dir, as `pgamr run` writes them."""
+        return write_outputs(self, out_dir)
+
+    def snapshot(self) -> io.Snapshot:
+        cfg = self.problem.cfg
+        return io.Snapshot(
+            self.time,
+            self.steps,
+            cfg.scene.name,
+            cfg.physics.gamma,
+            config_to_toml(cfg),
+            self.level_data(),
+        )
