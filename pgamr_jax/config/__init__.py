@@ -3,7 +3,7 @@
 Why: every run is described by plain TOML so that it can be stored next to its results and replayed. All checking
 happens here, at the edge, before any array is allocated: a bad value is reported as one :class:`ConfigError` line
 naming the offending key by its dotted path (``scene.left.rho: must be > 0, got -1.0``). Turning a
-:class:`Config` into geometries, states and solvers is done elsewhere (`runner.py`).
+:class:`Config` into geometries, states and solvers is done elsewhere (`pgamr_jax.runner`).
 
 The package, by concern (each module imports only those above it)::
 
