@@ -46,8 +46,7 @@ own size on every device count (strong scaling: its fine level is cut, the coars
 
 
 def measure(preset: str, overrides: list[str], devices: int, steps: int, dt: float, one_slab: bool = False) -> dict:
-    cfg = load_config(preset, [*overrides, f"time.dt={dt}", f"time.t_end={steps * dt}",
-                               f"parallel.devices={devices}"])
+    cfg = load_config(preset, [*overrides, f"time.dt={dt}", f"time.t_end={steps * dt}", f"parallel.devices={devices}"])
     set_precision(cfg)
     if one_slab:  # the shard_map program on a single device
         problem = build(cfg)
@@ -113,9 +112,14 @@ def main(argv=None) -> None:
             if k > 1:
                 rows.append(measure(preset, overrides(k), k, steps, dt))
         for r in rows:
-            print(name, {k: r[k] for k in ("devices", "shard_map", "cells_per_device", "wall_s",
-                                           "cell_updates_per_s_per_device")},
-                  flush=True)
+            print(
+                name,
+                {
+                    k: r[k]
+                    for k in ("devices", "shard_map", "cells_per_device", "wall_s", "cell_updates_per_s_per_device")
+                },
+                flush=True,
+            )
         out["cases"][name] = rows
     out["load_average_end"] = os.getloadavg()
     RESULTS.mkdir(exist_ok=True)
@@ -133,13 +137,27 @@ def figure(data: dict):
     for k, (name, rows) in enumerate(data["cases"].items()):
         colour = f"C{k}"
         sharded = [r for r in rows if r["shard_map"]]
-        ax.plot([r["devices"] for r in sharded], [r["cell_updates_per_s_per_device"] for r in sharded], "o-",
-                color=colour, label=f"{name} (shard_map)")
+        ax.plot(
+            [r["devices"] for r in sharded],
+            [r["cell_updates_per_s_per_device"] for r in sharded],
+            "o-",
+            color=colour,
+            label=f"{name} (shard_map)",
+        )
         plain = [r for r in rows if not r["shard_map"]]
-        ax.plot([r["devices"] for r in plain], [r["cell_updates_per_s_per_device"] for r in plain], "*",
-                color=colour, ms=12, label=f"{name}, one device, no shard_map")
-    kind = "virtual CPU devices sharing {} cores".format(data["cpu_count"]) if data["virtual_devices"] else \
-        data["device_kind"]
+        ax.plot(
+            [r["devices"] for r in plain],
+            [r["cell_updates_per_s_per_device"] for r in plain],
+            "*",
+            color=colour,
+            ms=12,
+            label=f"{name}, one device, no shard_map",
+        )
+    kind = (
+        "virtual CPU devices sharing {} cores".format(data["cpu_count"])
+        if data["virtual_devices"]
+        else data["device_kind"]
+    )
     ax.set_title(f"weak scaling, {kind}")
     ax.set_xlabel("devices")
     ax.set_ylabel("cell updates / s / device")

@@ -17,14 +17,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from .hierarchy import Levels, TwoLevel
+from .hierarchy import Levels
 from .physics import Params
 from .state import State
-from .step import MAX_DISPLACEMENT_CELLS, LevelSolver, StepInfo
+from .step import MAX_DISPLACEMENT_CELLS, StepInfo
+from .stepper import AbstractStepper
 from .xla_options import compile_lowered
 
-Stepper = LevelSolver | TwoLevel
-"""What the loop advances: one level, or the two-level hierarchy (same step / stable_dt interface)."""
+Stepper = AbstractStepper
+"""What the loop advances: one level, the two-level hierarchy, or their decomposed forms."""
 
 FAILURES = {
     1: "non-finite value",
