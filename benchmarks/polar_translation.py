@@ -5,11 +5,12 @@ disc of radius 1 (fold at r = 0, outflow at r = 1), 100 steps of dt = 0.08 / n_r
 plain M'4 and mp4_positive_polar. Records max |rho - 1| and |u - U| over r < 0.5 after 100 steps, and the change
 of each of the first rings after one step. Writes benchmarks/results/polar_translation-<date>.json.
 
-Expected: uniform to round-off on every ring. Without the volume-defect correction (`pgamr_jax/volume_defect.py`)
-the remeshed particle volumes do not tile the cells: away from the origin one step changed the density by the
-remesh's truncation error -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r, and the kink of the folded volumes |r|
-at r = 0 gave the first rings an error first order in the displacement (results/polar_translation-2026-12-13.json,
-measured before the correction). Both are tested in tests/test_noh_geometry.py.
+Expected: uniform to round-off on every ring. Without the volume-defect correction
+(`pgamr_jax/remeshing/volume_defect.py`) the remeshed particle volumes do not tile the cells: away from the origin one
+step changed the density by the remesh's truncation error -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r, and the kink
+of the folded volumes |r| at r = 0 gave the first rings an error first order in the displacement
+(results/polar_translation-2026-12-13.json, measured before the correction). Both are tested in
+tests/test_noh_geometry.py.
 """
 
 import datetime
@@ -25,10 +26,8 @@ jax.config.update("jax_enable_x64", True)
 from pgamr_jax.boundary import AxisFold, Outflow, Periodic  # noqa: E402
 from pgamr_jax.driver import TimeControl, simulate  # noqa: E402
 from pgamr_jax.geometry import Polar  # noqa: E402
-from pgamr_jax.kernels import MPrime4  # noqa: E402
-from pgamr_jax.limiting import PositiveRemesher  # noqa: E402
 from pgamr_jax.physics import Params  # noqa: E402
-from pgamr_jax.remesh import KernelRemesher  # noqa: E402
+from pgamr_jax.remeshing import KernelRemesher, MPrime4, PositiveRemesher  # noqa: E402
 from pgamr_jax.rk import MIDPOINT  # noqa: E402
 from pgamr_jax.state import State  # noqa: E402
 from pgamr_jax.step import LevelSolver  # noqa: E402

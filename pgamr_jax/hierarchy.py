@@ -36,9 +36,8 @@ from .geometry.base import AbstractGeometry
 from .geometry.cartesian import Cartesian
 from .geometry.polar import Polar
 from .geometry.radial import Radial
-from .kernels import CubicBSpline, MPrime4
-from .limiting import admissible_fraction
 from .physics import Params
+from .remeshing import CubicBSpline, MPrime4, admissible_fraction
 from .state import State
 from .step import LevelSolver, StepInfo
 

@@ -37,8 +37,8 @@ def rounding_of_internal_energy(states: tuple[State, ...]) -> float:
     rho e rounds to zero or below)."""
     worst = 0.0
     for s in states:
-        # repair.internal_energy's formula, in numpy float64 on the stored values: in jax it would be computed in the
-        # working precision (float32), adding the rounding it is meant to measure
+        # remeshing.repair.internal_energy's formula, in numpy float64 on the stored values: in jax it would be computed
+        # in the working precision (float32), adding the rounding it is meant to measure
         rho, mom, ener = (np.asarray(a, np.float64) for a in (s.rho, s.mom, s.ener))
         internal = ener - 0.5 * np.sum(mom**2, axis=0) / rho
         eps = np.finfo(np.asarray(s.ener).dtype).eps

@@ -23,11 +23,9 @@ from .exact import SedovFunctions, noh_jump, sedov_shock
 from .geometry import Cartesian, Polar, Radial
 from .geometry.base import AbstractGeometry
 from .hierarchy import Levels, TwoLevel, block_axes
-from .kernels import CubicBSpline, MPrime4
-from .limiting import EXCHANGE, PositiveRemesher
 from .physics import Params
 from .precision_check import CURE, warn_if_unresolved
-from .remesh import AbstractRemesher, KernelRemesher
+from .remeshing import EXCHANGE, AbstractRemesher, CubicBSpline, KernelRemesher, MPrime4, PositiveRemesher
 from .rk import SCHEMES
 from .scenes import EntropyWave, IsentropicVortex, Noh, Riemann, Riemann2D, Sedov, ShuOsher
 from .scenes.base import AbstractScene

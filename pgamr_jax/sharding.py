@@ -21,11 +21,11 @@ Two levels (`ShardedTwoLevel`): the fine level is cut as above and the coarse le
 taking the coarse step (1/64 of the fine level's cell updates in the paper's run). Each slab prolongs the coarse
 solution onto its own rows; the restriction adds the slabs' partial sums (`lax.psum`).
 
-Where it is not exact: the ghost width counts the kernel, operator and interpolation radii, but not the flux
-limiter's neighbour (`limiter_radius`) nor the particle repair's neighbourhood (`repair.py`). Where the limiter
-or the repair acts within about three cells of a slab boundary, the slab sees zero-filled data that the whole
-grid does not, and the runs differ there by more than round-off (the same width is what the domain's own
-boundaries get). Slabs have an even number of cells, so the repair pairs particles as on the whole grid.
+Where it is not exact: the ghost width counts the kernel, operator and interpolation radii, but not the flux limiter's
+neighbour (`limiter_radius`) nor the particle repair's neighbourhood (`remeshing/repair.py`). Where the limiter or the
+repair acts within about three cells of a slab boundary, the slab sees zero-filled data that the whole grid does not,
+and the runs differ there by more than round-off (the same width is what the domain's own boundaries get). Slabs have an
+even number of cells, so the repair pairs particles as on the whole grid.
 """
 
 from __future__ import annotations

@@ -14,12 +14,12 @@ the plain V_p interp(F) of the paper (r = 1 + O(h^2)), and at the first stage (p
 exactly that.
 
 On grids whose cell volumes vary (polar, cylindrical and spherical radial) every remesh is followed by the
-conservative volume-defect correction (`volume_defect.py`), which keeps uniform states, and there the volume
+conservative volume-defect correction (`remeshing/volume_defect.py`), which keeps uniform states, and there the volume
 source takes the conservative share too (V_p interp(div u / r)), so that the particles' total volume changes only
 by what crosses the boundary.
 
 Before each remesh the remesher may repair the particles whose internal energy the update drove below a floor
-(the positive remeshers do, conservatively: `repair.py`); for the plain kernels this is the identity.
+(the positive remeshers do, conservatively: `remeshing/repair.py`); for the plain kernels this is the identity.
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from . import operators, volume_defect
+from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
-from .remesh import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum
+from .remeshing import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum, volume_defect
 from .rk import ButcherTableau
 from .state import State
 
@@ -166,7 +166,7 @@ class LevelSolver(eqx.Module):
         s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
         # where the volume defect is corrected, the volume source takes the conservative share too: the particles'
         # total volume then changes by what crosses the boundary, not by the stages' interpolation error, which
-        # the correction would carry out through the outer face (`volume_defect.py`)
+        # the correction would carry out through the outer face (`remeshing/volume_defect.py`)
         s_div = divu / fields.ratio if geo.corrects_volume_defect else divu
         s_mom, scalars = geo.filter_sources(s_mom, jnp.stack([s_ener, s_div]), self.ghost)
         s_mom, s_ener, s_vol = self._image_sources(s_mom, scalars[0], scalars[1])

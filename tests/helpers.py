@@ -4,9 +4,8 @@ import numpy as np
 
 from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.geometry import Cartesian
-from pgamr_jax.kernels import MPrime4
 from pgamr_jax.physics import Params
-from pgamr_jax.remesh import KernelRemesher
+from pgamr_jax.remeshing import KernelRemesher, MPrime4
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.step import LevelSolver
 

@@ -20,8 +20,8 @@ from pgamr_jax import load_config, run
 from pgamr_jax.calibrate import density_metric, problem_loss, with_values
 from pgamr_jax.driver import TimeControl
 from pgamr_jax.gradients import rollout
-from pgamr_jax.limiting import positive_remesh
 from pgamr_jax.physics import Params
+from pgamr_jax.remeshing.positive import positive_remesh
 from pgamr_jax.runner import build
 from pgamr_jax.state import State
 from pgamr_jax.step import StepInfo

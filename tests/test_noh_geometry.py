@@ -10,10 +10,8 @@ from pgamr_jax.config import load_config
 from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.exact import noh_jump, noh_solution
 from pgamr_jax.geometry import Polar, Radial
-from pgamr_jax.kernels import MPrime4
-from pgamr_jax.limiting import EXCHANGE, PositiveRemesher
 from pgamr_jax.physics import Params
-from pgamr_jax.remesh import KernelRemesher
+from pgamr_jax.remeshing import EXCHANGE, KernelRemesher, MPrime4, PositiveRemesher
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.runner import build, run
 from pgamr_jax.state import State
@@ -99,7 +97,7 @@ def test_polar_remeshed_volume_defect_is_the_remesh_truncation_error():
     3.8 % of that (the second-order-in-displacement terms: 15 % at four times the displacement); the bound is
     10 %. At the origin the kink of the folded volumes |r| adds a first-order defect (1.2e-2 in the first ring)."""
     from pgamr_jax.boundary import interior
-    from pgamr_jax.remesh import remesh
+    from pgamr_jax.remeshing import remesh
 
     geo, bcs, params, state, dt = _translating(speed=(0.1, 0.0))
     solver = LevelSolver(geo, bcs, KernelRemesher(MPrime4()), MIDPOINT)
@@ -222,7 +220,7 @@ def test_polar_fold_through_the_origin_conserves_mass():
     (their images rotated by pi) deposit back into the physical rows, to round-off (measured 7e-16), with
     random displacements filled by the boundary conditions as the solver fills velocities."""
     from pgamr_jax.boundary import GridFields, fill_ghosts, pad
-    from pgamr_jax.remesh import remesh
+    from pgamr_jax.remeshing import remesh
 
     problem = build(load_config("noh_polar", ["grid.n=[40]", "grid.n_theta=16"]))
     solver, geo = problem.solver, problem.solver.geometry
@@ -270,7 +268,7 @@ def test_polar_mass_change_is_the_mass_that_entered_through_the_outer_boundary()
     in the mass, so the two transfers are remeshes of the masses of one region each. The fold at r = 0 nets zero
     (its ghosts are images), the correction only moves mass between rings inside, and the pole filter keeps each
     ring's mass."""
-    from pgamr_jax.remesh import remesh
+    from pgamr_jax.remeshing import remesh
 
     over = ["grid.n=[40]", "grid.n_theta=16", "time.dt=0.004", "scene.p0=1e-3", "numerics.kernel=mp4"]
     cfg = load_config("noh_polar", over)

@@ -144,7 +144,7 @@ class AbstractGeometry(eqx.Module):
 
     @property
     def corrects_volume_defect(self) -> bool:
-        """Whether the remeshed quantities get the conservative volume-defect correction (`volume_defect.py`):
+        """Whether the remeshed quantities get the conservative volume-defect correction (`remeshing/volume_defect.py`):
         on grids whose cell volumes vary with r (polar, cylindrical and spherical radial), where remeshing does
         not keep a uniform state; Cartesian grids keep it without."""
         return False

@@ -39,7 +39,7 @@ class Polar(AbstractGeometry):
     operator_radius = operators.CENTRAL_RADIUS
     limiter_splits_by_flux: ClassVar[bool] = True
     """A symmetric flow moves along r only, so the positive remesh splits its limiter by the axes' fluxes: the
-    run is then its radial1d model (`limiting.axis_shares`)."""
+    run is then its radial1d model (`remeshing.positive.axis_shares`)."""
 
     def __check_init__(self):
         if self.n_theta % 2:

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..kernels import AbstractKernel, CubicBSpline, MPrime4
-from ..limiting import EXCHANGE, PositiveRemesher
-from ..remesh import AbstractRemesher, KernelRemesher
+from .kernels import AbstractKernel, CubicBSpline, MPrime4
+from .plain import AbstractRemesher, KernelRemesher
+from .positive import EXCHANGE, PositiveRemesher
 
 KERNELS: dict[str, Callable[[], AbstractKernel]] = {"mp4": MPrime4, "bspline4": CubicBSpline}
 """`numerics.kernel`: M'4 (third order, negative weights), the cubic B-spline (positive, smoothing)."""

@@ -58,7 +58,7 @@ class CubicBSpline(AbstractKernel):
 
 class LinearHat(AbstractKernel):
     """The hat (cloud-in-cell) kernel 1 - |x|: weights >= 0 and interpolating (the identity for particles that
-    have not moved), first order. The positive base of the flux-corrected remesh (see `limiting.py`)."""
+    have not moved), first order. The positive base of the flux-corrected remesh (see `positive.py`)."""
 
     radius = 1
 

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgamr_jax.volume_defect import corrected
+from pgamr_jax.remeshing.volume_defect import corrected
 
 G = 3
 N_R, N_T = 12, 8

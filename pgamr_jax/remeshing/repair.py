@@ -1,6 +1,6 @@
 """Conservative repair of particles whose internal energy the particle update drove below a floor.
 
-Why: the positive remeshers keep the remeshed states admissible only if the particles are (`limiting.py`), and
+Why: the positive remeshers keep the remeshed states admissible only if the particles are (`positive.py`), and
 positivity can be lost before remeshing, in the Runge-Kutta update of (m u, m E). Measured at step 1 of LeBlanc
 (N = 400, cfl 0.05): the first light particle (rho = 1e-3, m e = 2.3e-12) is pushed by the heavy gas's pressure
 to u = 4.6 (the post-shock speed is 0.62): a force without the work that pays for it, since the centred energy
@@ -41,11 +41,11 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .operators import component_sum
-from .remesh import shift
+from ..operators import component_sum
+from .plain import shift
 
 FLOOR = 0.01
-"""A particle keeps at least this fraction of its internal energy at the start of the step (as limiting.EPS)."""
+"""A particle keeps at least this fraction of its internal energy at the start of the step (as positive.EPS)."""
 
 DONOR_RADIUS = 2
 """Donation reaches the particles within this many cells (per axis): the M'4 radius."""

@@ -33,9 +33,9 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ..operators import component_sum
 from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
-from .operators import component_sum
-from .remesh import AbstractRemesher, computed_apart, remesh, shift, symmetric_sum
+from .plain import AbstractRemesher, computed_apart, remesh, shift, symmetric_sum
 from .repair import REPAIR_RADIUS, repair_particles
 
 EPS = 0.01

@@ -8,10 +8,9 @@ from helpers import l1_rho, run_scene
 from pgamr_jax.boundary import Outflow, Reflect
 from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.geometry import Radial
-from pgamr_jax.kernels import CubicBSpline, LinearHat, MPrime4
-from pgamr_jax.limiting import EXCHANGE, PositiveRemesher, antidiffusive_fluxes, positive_remesh
 from pgamr_jax.physics import Params
-from pgamr_jax.remesh import remesh
+from pgamr_jax.remeshing import EXCHANGE, CubicBSpline, LinearHat, MPrime4, PositiveRemesher, remesh
+from pgamr_jax.remeshing.positive import antidiffusive_fluxes, positive_remesh
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.scenes import Riemann
 from pgamr_jax.state import State

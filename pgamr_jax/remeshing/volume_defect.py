@@ -25,7 +25,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .boundary import set_slab
+from ..boundary import set_slab
 
 
 def _ratio(num: Array, den: Array) -> Array:

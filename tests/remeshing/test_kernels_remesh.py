@@ -5,8 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgamr_jax.kernels import MPrime4
-from pgamr_jax.remesh import computed_apart, interpolate, remesh
+from pgamr_jax.remeshing import MPrime4, computed_apart, interpolate, remesh
 
 K = MPrime4()
 LAMS = np.linspace(-0.999, 0.999, 401)

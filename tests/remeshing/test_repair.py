@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pgamr_jax import load_config
-from pgamr_jax.limiting import PositiveRemesher
-from pgamr_jax.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
+from pgamr_jax.remeshing import PositiveRemesher
+from pgamr_jax.remeshing.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
 from pgamr_jax.runner import REMESHERS, build, run
 
 
@@ -212,7 +212,7 @@ def test_repair_is_bitwise_symmetric_about_the_diagonal():
     repair evaluated op by op (`disable_jit`: the sweeps are loops, whose bodies XLA would otherwise compile and
     fuse differently along x and y): collisions average the x-first and y-first orders, and the donation's window
     sums are symmetric."""
-    from pgamr_jax.repair import _repair
+    from pgamr_jax.remeshing.repair import _repair
 
     mass, mom0, ener0, mom, ener = _particles((20, 20), 1)
     mass, ener0, ener = (0.5 * (a + a.T) for a in (mass, ener0, ener))
