@@ -27,7 +27,7 @@ from pgamr_jax.boundary import AxisFold, Outflow, Periodic  # noqa: E402
 from pgamr_jax.driver import TimeControl, simulate  # noqa: E402
 from pgamr_jax.geometry import Polar  # noqa: E402
 from pgamr_jax.physics import Params  # noqa: E402
-from pgamr_jax.remeshing import KernelRemesher, MPrime4, PositiveRemesher  # noqa: E402
+from pgamr_jax.remeshing import CubicBSpline, KernelRemesher, LinearHat, MPrime4, PositiveRemesher  # noqa: E402
 from pgamr_jax.rk import MIDPOINT  # noqa: E402
 from pgamr_jax.state import State  # noqa: E402
 from pgamr_jax.step import LevelSolver  # noqa: E402
@@ -35,7 +35,7 @@ from pgamr_jax.step import LevelSolver  # noqa: E402
 U = 0.1
 REMESHERS = {
     "mp4": KernelRemesher(MPrime4()),
-    "mp4_positive_polar": PositiveRemesher(base=("bspline", "hat"), split_by_flux=True),
+    "mp4_positive_polar": PositiveRemesher(base=(CubicBSpline(), LinearHat()), split_by_flux=True),
 }
 
 

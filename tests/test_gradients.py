@@ -21,6 +21,7 @@ from pgamr_jax.calibrate import density_metric, problem_loss, with_values
 from pgamr_jax.driver import TimeControl
 from pgamr_jax.gradients import rollout
 from pgamr_jax.physics import Params
+from pgamr_jax.remeshing import CubicBSpline, MPrime4
 from pgamr_jax.remeshing.positive import positive_remesh
 from pgamr_jax.runner import build
 from pgamr_jax.state import State
@@ -148,7 +149,7 @@ def test_limited_remesh_has_finite_gradients_at_rest_and_at_the_edges():
     lam = jnp.where((x > 8) & (x < 16), 0.3, 0.0)[None]
 
     def total(lam, u):
-        return jnp.sum(positive_remesh(lam, u, 1) ** 2)
+        return jnp.sum(positive_remesh(lam, u, 1, kernel=MPrime4(), base=CubicBSpline()) ** 2)
 
     g_lam, g_u = jax.jit(jax.grad(total, argnums=(0, 1)))(lam, jnp.stack([rho, mom, ener]))
     assert bool(jnp.all(jnp.isfinite(g_lam))) and bool(jnp.all(jnp.isfinite(g_u)))

@@ -11,7 +11,7 @@ from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.exact import noh_jump, noh_solution
 from pgamr_jax.geometry import Polar, Radial
 from pgamr_jax.physics import Params
-from pgamr_jax.remeshing import EXCHANGE, KernelRemesher, MPrime4, PositiveRemesher
+from pgamr_jax.remeshing import EXCHANGE, CubicBSpline, KernelRemesher, LinearHat, MPrime4, PositiveRemesher
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.runner import build, run
 from pgamr_jax.state import State
@@ -53,11 +53,13 @@ GEOMETRIES = [
 REST_CASES = (
     [
         pytest.param(*g.values, remesher, id=f"{name}-{g.id}")
-        for name, remesher in (("mp4", KernelRemesher(MPrime4())), ("hat", PositiveRemesher(base="hat")))
+        for name, remesher in (("mp4", KernelRemesher(MPrime4())), ("hat", PositiveRemesher(base=LinearHat())))
         for g in GEOMETRIES
     ]
     + [  # radial only: the polar compile of the bounded 2D remesh and repair costs a minute
-        pytest.param(*g.values, PositiveRemesher(bounded=True, base="hat", diffusion=EXCHANGE), id=f"mapped-{g.id}")
+        pytest.param(
+            *g.values, PositiveRemesher(bounded=True, base=LinearHat(), diffusion=EXCHANGE), id=f"mapped-{g.id}"
+        )
         for g in GEOMETRIES[1:]
     ]
 )
@@ -118,7 +120,7 @@ def test_polar_remeshed_volume_defect_is_the_remesh_truncation_error():
     "remesher",
     [
         pytest.param(KernelRemesher(MPrime4()), id="mp4"),
-        pytest.param(PositiveRemesher(base=("bspline", "hat"), split_by_flux=True), id="mp4_positive_polar"),
+        pytest.param(PositiveRemesher(base=(CubicBSpline(), LinearHat()), split_by_flux=True), id="mp4_positive_polar"),
     ],
 )
 def test_translating_state_stays_uniform_on_polar2d(remesher):

@@ -18,6 +18,8 @@ class AbstractKernel(eqx.Module):
     """A 1D remeshing / interpolation kernel W with compact support |x| < radius (in cells)."""
 
     radius: eqx.AbstractClassVar[int]
+    nonnegative: eqx.AbstractClassVar[bool]
+    """Whether every weight is >= 0 (then remeshing keeps rho e >= 0: a positive limiter's base)."""
 
     @abc.abstractmethod
     def __call__(self, x: Float[Array, "..."]) -> Float[Array, "..."]:
@@ -36,6 +38,7 @@ class MPrime4(AbstractKernel):
     """Monaghan's M'4: interpolating, C1, reproduces quadratics; weights can be negative (min -2/27)."""
 
     radius = 2
+    nonnegative = False
 
     def __call__(self, x: Float[Array, "..."]) -> Float[Array, "..."]:
         a = jnp.abs(x)
@@ -48,6 +51,7 @@ class CubicBSpline(AbstractKernel):
     """The cubic B-spline M4: all weights >= 0 (so remeshing keeps rho e >= 0), but smoothing, not interpolating."""
 
     radius = 2
+    nonnegative = True
 
     def __call__(self, x: Float[Array, "..."]) -> Float[Array, "..."]:
         a = jnp.abs(x)
@@ -61,6 +65,7 @@ class LinearHat(AbstractKernel):
     have not moved), first order. The positive base of the flux-corrected remesh (see `positive.py`)."""
 
     radius = 1
+    nonnegative = True
 
     def __call__(self, x: Float[Array, "..."]) -> Float[Array, "..."]:
         return jnp.maximum(1.0 - jnp.abs(x), 0.0)

@@ -1,30 +1,33 @@
-"""Positivity-preserving remeshing: M'4 as a positive low-order remesh plus limited antidiffusive face fluxes.
+"""Positivity-preserving remeshing: a sharp kernel's remesh as a positive base remesh plus limited face fluxes.
 
-M'4 has negative weights, so remeshing (m, m u, m E) can make rho e negative at strong shocks. A kernel with
-weights >= 0 (the cubic B-spline, or the hat) keeps every remeshed state admissible, by the super-additivity of
-rho e(rho, m, E). The B-spline smooths even particles that have not moved: robust at strong shocks, but where
-cell volumes vary (the polar origin, spherical centre) a state at rest drifts (measured 1.6e-2 and 3e-2 in
-density after 100 steps); the hat is the identity at rest on any grid but too weak alone for 123 and Toro 3-4
-(measured). M'4 minus either, per particle, has zero sum over the shifts of each axis and so is a difference
-of face fluxes:
-    remesh_M'4(q) = remesh_low(q) - sum_a D_a(Phi_a),   D_a(Phi)_j = Phi_{j+1/2} - Phi_{j-1/2}.
+The sharp kernel (M'4) has negative weights, so remeshing (m, m u, m E) can make rho e negative at strong shocks. A
+base kernel with weights >= 0 (the cubic B-spline, or the hat) keeps every remeshed state admissible, by the
+super-additivity of rho e(rho, m, E). The B-spline smooths even particles that have not moved: robust at strong
+shocks, but where cell volumes vary (the polar origin, spherical centre) a state at rest drifts; the hat is the
+identity at rest on any grid but too weak alone for the strongest rarefactions and shocks (123, Toro 3-4). Both
+kernels are partitions of unity, so the sharp kernel minus the base, per particle, has zero sum over the shifts of
+each axis and is a difference of face fluxes:
+    remesh_sharp(q) = remesh_base(q) - sum_a D_a(Phi_a),   D_a(Phi)_j = Phi_{j+1/2} - Phi_{j-1/2}.
 Flux-corrected transport (Boris-Book, Zalesak): scale each face flux by C in [0, 1]. Any C keeps the result
 exactly conservative and keeps uniform states uniform (Phi = 0 there). C is chosen per face so that the two
 "bar states" U^low_j -/+ N C Phi (N = 2 x dimension) keep density and rho e above a fraction eps of the
 low-order state; the node state is their convex combination, so it is admissible too (concavity of rho e). In
-smooth flow C = 1 and the result is M'4 to round-off. In 2D the flux of axis a uses the mean of the two
-kernels' weights on the other axis, which makes the decomposition exact and symmetric under x <-> y.
+smooth flow C = 1 and the result is the sharp kernel's remesh to round-off. In 2D the flux of axis a uses the
+mean of the two kernels' weights on the other axis, which makes the decomposition exact and symmetric under
+x <-> y. Nothing here is particular to M'4: the fluxes live on the sharp kernel's stencil, which must contain the
+base's (`PositiveRemesher` checks it).
 
 Where the limiter acts (C < 1) the low-order state shows through, and on mapped grids the B-spline's smoothing
-of masses is not a smoothing of densities: with the local bounds, a uniform gas at rest on radial1d (k = 2)
-reached a density error of 0.78 in the first cell after 100 steps, and mass came in through the outer edge
-(+6.5 % in spherical Sedov, N = 400; measured). A third positive base avoids both: the hat remesh followed by
-a positive exchange between neighbouring nodes, each sending the fraction c min(V_j, V_j+1) / V_j of its state
-(c = EXCHANGE = 1/6 reproduces the B-spline at rest on a uniform grid). Its net flux c min(V) (U_j / V_j -
-U_j+1 / V_j+1) diffuses the conserved densities, so it vanishes for a uniform state on any grid; it is a flux,
-so M'4 = base - sum_a D_a(Phi_a - X_a) keeps the flux-corrected form. The local bounds compare densities when
-the cell volumes are given.
+of masses is not a smoothing of densities: with the local bounds, a uniform gas at rest on radial1d drifts
+strongly in the first cells, and mass comes in through the outer edge. A third positive base avoids both: the
+hat remesh followed by a positive exchange between neighbouring nodes, each sending the fraction
+c min(V_j, V_j+1) / V_j of its state (c = EXCHANGE = 1/6 reproduces the B-spline at rest on a uniform grid). Its
+net flux c min(V) (U_j / V_j - U_j+1 / V_j+1) diffuses the conserved densities, so it vanishes for a uniform
+state on any grid; it is a flux, so sharp = base - sum_a D_a(Phi_a - X_a) keeps the flux-corrected form. The
+local bounds compare densities when the cell volumes are given.
 """
+
+from __future__ import annotations
 
 import itertools
 
@@ -36,7 +39,7 @@ from jaxtyping import Array, Float
 from ..operators import component_sum
 from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
 from .plain import AbstractRemesher, computed_apart, remesh, shift, symmetric_sum
-from .repair import REPAIR_RADIUS, repair_particles
+from .repair import DONOR_RADIUS, REPAIR_RADIUS, repair_particles
 
 EPS = 0.01
 """Bar states keep at least this fraction of the low-order (hat) state's density and internal energy."""
@@ -44,45 +47,57 @@ EPS = 0.01
 EXCHANGE = 1.0 / 6.0
 """Fraction per face of the positive exchange base (the B-spline's weight of a neighbour at rest)."""
 
-
-def antidiffusive_fluxes(
-    lam: Float[Array, " d *grid"], q: Array, base: str | tuple[str, ...] = "bspline"
-) -> list[Array]:
-    """Phi_a at faces j + 1/2 (stored at index j) with remesh_M'4(q) = remesh_base(q) - sum_a D_a(Phi_a)."""
-    return _fluxes(*_weights(lam, base), q)
+Base = AbstractKernel | tuple[AbstractKernel, ...]
+"""A positive base kernel, or one per grid axis from axis 0 (a product of non-negative kernels is non-negative)."""
 
 
-LOW_ORDER = {"bspline": CubicBSpline(), "hat": LinearHat()}
-"""Positive base kernels: the cubic B-spline (smoothing: robust at strong shocks, measured to run 123 and
-Toro 3-4, but it changes cell masses at rest where volumes vary) or the hat (identity at rest on any grid,
-but too weak alone for 123 and Toro 3-4, measured)."""
+def antidiffusive_fluxes(lam: Float[Array, " d *grid"], q: Array, kernel: AbstractKernel, base: Base) -> list[Array]:
+    """Phi_a at faces j + 1/2 (stored at index j) with remesh_kernel(q) = remesh_base(q) - sum_a D_a(Phi_a)."""
+    return _fluxes(*_weights(lam, kernel, base), q)
 
 
-def _stacked_weights(kernel: AbstractKernel, lam: Array) -> Array:
-    """W(s - lam) stacked per axis and shift (d, 2R + 1, *grid)."""
-    return jnp.stack([jnp.stack([kernel(s - lam[a]) for s in kernel.shifts()]) for a in range(lam.shape[0])])
+def _per_axis(base: Base, ndim: int) -> tuple[AbstractKernel, ...]:
+    """The base kernel of each of the `ndim` axes: a per-axis tuple is read from axis 0 on, so a polar base (r,
+    theta) serves the radial1d model of the same run with its r kernel."""
+    if isinstance(base, AbstractKernel):
+        return (base,) * ndim
+    if len(base) < ndim:
+        raise ValueError(f"a per-axis positive base needs a kernel per grid axis: {len(base)} for {ndim} axes")
+    return tuple(base[:ndim])
+
+
+def _stacked_weights(kernel: AbstractKernel, lam: Array, shifts: tuple[int, ...]) -> Array:
+    """W(s - lam) stacked per axis and shift s in `shifts` (d, len(shifts), *grid)."""
+    return jnp.stack([jnp.stack([kernel(s - lam[a]) for s in shifts]) for a in range(lam.shape[0])])
+
+
+def _radius(w: Array) -> int:
+    """The stencil radius R of weights stacked on the shifts -R .. R."""
+    return (w.shape[1] - 1) // 2
 
 
 def _shift_terms(w: Array, q: Array) -> dict[tuple[int, ...], Array]:
-    """The terms shift(W_key * q, key) of M'4-stencil remeshing with stacked weights."""
+    """The terms shift(W_key * q, key) of remeshing with stacked weights."""
     ndim = w.shape[0]
     lead = q.ndim - ndim
+    r = _radius(w)
     out = {}
-    for key in itertools.product(MPrime4().shifts(), repeat=ndim):
-        weight = w[0, key[0] + 2]
+    for key in itertools.product(range(-r, r + 1), repeat=ndim):
+        weight = w[0, key[0] + r]
         for a in range(1, ndim):
-            weight = weight * w[a, key[a] + 2]
+            weight = weight * w[a, key[a] + r]
         out[key] = shift(weight * q, key, lead)
     return out
 
 
-def _weights(lam: Array, base: str | tuple[str, ...] = "bspline") -> tuple[Array, Array]:
-    """M'4 and base-kernel weights on M'4's five shifts (a narrower kernel's are zero at the ends); `base` may
-    name one kernel per axis (a product of non-negative kernels is non-negative)."""
+def _weights(lam: Array, kernel: AbstractKernel, base: Base) -> tuple[Array, Array]:
+    """The sharp kernel's and the base kernels' weights, both on the sharp kernel's shifts (a narrower base's are
+    zero at the ends)."""
     ndim = lam.shape[0]
-    names = (base,) * ndim if isinstance(base, str) else base
-    sharp = jax.lax.optimization_barrier(_stacked_weights(MPrime4(), lam))
-    low = jnp.stack([jnp.stack([LOW_ORDER[names[a]](s - lam[a]) for s in MPrime4().shifts()]) for a in range(ndim)])
+    shifts = kernel.shifts()
+    sharp = jax.lax.optimization_barrier(_stacked_weights(kernel, lam, shifts))
+    bases = _per_axis(base, ndim)
+    low = jnp.stack([jnp.stack([bases[a](s - lam[a]) for s in shifts]) for a in range(ndim)])
     return sharp, jax.lax.optimization_barrier(low)
 
 
@@ -91,17 +106,18 @@ def _fluxes(w_sharp: Array, w_smooth: Array, q: Array) -> list[Array]:
     if ndim > 2:
         raise NotImplementedError("the symmetric flux decomposition is written for 1D and 2D grids")
     lead = q.ndim - ndim
-    # face weights f(s + 1/2), s = -2..1: minus the cumulative sum over shifts <= s of (M'4 - B)
-    face = -jnp.cumsum(w_sharp - w_smooth, axis=1)[:, :4]
+    r = _radius(w_sharp)
+    # face weights f(s + 1/2), s = -R .. R - 1: minus the cumulative sum over shifts <= s of (sharp - base)
+    face = -jnp.cumsum(w_sharp - w_smooth, axis=1)[:, : 2 * r]
     mean = 0.5 * (w_sharp + w_smooth)
     fluxes = []
     for a in range(ndim):
-        ranges = [range(-2, 2) if b == a else range(-2, 3) for b in range(ndim)]
+        ranges = [range(-r, r) if b == a else range(-r, r + 1) for b in range(ndim)]
         terms = {}
         for key in itertools.product(*ranges):
             w = None
             for b in range(ndim):
-                wb = face[b, key[b] + 2] if b == a else mean[b, key[b] + 2]
+                wb = face[b, key[b] + r] if b == a else mean[b, key[b] + r]
                 w = wb if w is None else w * wb
             terms[key] = shift(w * q, key, lead)
         fluxes.append(_sum(terms, a))
@@ -210,13 +226,16 @@ def positive_remesh(
     lam: Float[Array, " d *grid"],
     u: Float[Array, " q *grid"],
     n_mom: int,
+    *,
+    kernel: AbstractKernel,
+    base: Base,
     bounded: bool = False,
-    base: str | tuple[str, ...] = "bspline",
     volumes: Array | None = None,
     diffusion: float = 0.0,
     split_by_flux: bool = False,
 ) -> Array:
-    """Remesh stacked extensive states (m, m u, m E) with M'4, limited so that rho > 0 and rho e > 0.
+    """Remesh stacked extensive states (m, m u, m E) with `kernel`, limited toward the positive `base` so that
+    rho > 0 and rho e > 0.
 
     With `bounded`, each node's density also stays within the range of the low-order result and of the particles
     in its 3^d neighbourhood (Zalesak's bounds): no new extrema at contacts, where viscosity does not act.
@@ -228,7 +247,7 @@ def positive_remesh(
     n = 2 * ndim
 
     def low_fluxes_and_shares(lam, u):
-        w_sharp, w_smooth = _weights(lam, base)
+        w_sharp, w_smooth = _weights(lam, kernel, base)
         low, fluxes = symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
         if diffusion > 0.0:
             vol = jnp.ones_like(u[0]) if volumes is None else volumes
@@ -240,45 +259,82 @@ def positive_remesh(
             return low, fluxes, None
         return low, fluxes, [(k, shift(k, (-1,), a)) for a, k in enumerate(axis_shares(low, fluxes, n_mom))]
 
-    # Computed apart: each is read at several offsets below (and the shares, fused into the limiter, cost 40 % of
-    # the remesh there, against 8 % materialised with the fluxes; measured on a polar level of 400 x 60).
-    base, fluxes, factors = computed_apart(low_fluxes_and_shares, lam, u)
+    # Computed apart: each is read at several offsets below, and the shares, fused into the limiter, would be
+    # recomputed in every reader.
+    low, fluxes, factors = computed_apart(low_fluxes_and_shares, lam, u)
     if factors is None:
         factors = [(n, n)] * ndim
     correction = None
     bounds = None
     if bounded:  # local extremum diminishing: within the range of the low-order state and the particles nearby
-        rho_low, rho_p = (base[0], u[0]) if volumes is None else (base[0] / volumes, u[0] / volumes)
+        rho_low, rho_p = (low[0], u[0]) if volumes is None else (low[0] / volumes, u[0] / volumes)
         lo = jnp.minimum(_neighbourhood(rho_low, jnp.minimum), _neighbourhood(rho_p, jnp.minimum))
         hi = jnp.maximum(_neighbourhood(rho_low, jnp.maximum), _neighbourhood(rho_p, jnp.maximum))
         bounds = (lo, hi) if volumes is None else (lo * volumes, hi * volumes)
     for a, phi in enumerate(fluxes):
         ax = 1 + a
         k_left, k_right = factors[a]
-        left = admissible_fraction(base, -k_left * phi, n_mom, bounds)
+        left = admissible_fraction(low, -k_left * phi, n_mom, bounds)
         rb = None if bounds is None else (shift(bounds[0], (-1,), a), shift(bounds[1], (-1,), a))
-        right = admissible_fraction(shift(base, (-1,), ax), k_right * phi, n_mom, rb)
+        right = admissible_fraction(shift(low, (-1,), ax), k_right * phi, n_mom, rb)
         div = _face_divergence(jnp.minimum(left, right) * phi, ax)
         correction = div if correction is None else correction + div
-    return base - correction
+    return low - correction
+
+
+BASE_NAMES: dict[str, AbstractKernel] = {"bspline": CubicBSpline(), "hat": LinearHat()}
+"""The positive bases by the names that callers building a `PositiveRemesher` by hand may still give."""
+
+
+def _as_base(base: Base | str | tuple[str, ...]) -> Base:
+    """A base kernel or a per-axis tuple of them, from kernel objects or their `BASE_NAMES`."""
+    if isinstance(base, str):
+        return BASE_NAMES[base]
+    if isinstance(base, tuple):
+        return tuple(BASE_NAMES[b] if isinstance(b, str) else b for b in base)
+    return base
 
 
 class PositiveRemesher(AbstractRemesher):
-    """M'4 remeshing with positivity-preserving flux correction (and optional local bounds); M'4 interpolation.
+    """Remeshing with the sharp `kernel` (M'4) made positivity-preserving by flux correction toward the positive
+    `base` (and optional local bounds); interpolation with `kernel`.
 
     With `repair_particles` (the default) the particles that the update left below the internal-energy floor are
     first repaired conservatively (`repair.py`): the flux correction can only keep admissible particles so."""
 
     kernel: AbstractKernel = eqx.field(default_factory=MPrime4)
     bounded: bool = eqx.field(static=True, default=False)
-    base: str | tuple[str, ...] = eqx.field(static=True, default="bspline")
+    base: Base = eqx.field(default_factory=CubicBSpline, converter=_as_base)
+    """The positive low-order kernel, or one per grid axis: the cubic B-spline (smoothing: robust at strong shocks,
+    but it changes cell masses at rest where volumes vary) or the hat (the identity at rest on any grid, but too
+    weak alone for the strongest shocks and rarefactions)."""
     repair_particles: bool = eqx.field(static=True, default=True)
     diffusion: float = eqx.field(static=True, default=0.0)
-    """c of the positive exchange added to the base (0: none; EXCHANGE with base "hat": exact at rest on any grid)."""
+    """c of the positive exchange added to the base (0: none; EXCHANGE with the hat: exact at rest on any grid)."""
     split_by_flux: bool = eqx.field(static=True, default=False)
     """Split the bar states' weights between the axes by their fluxes (`axis_shares`): polar grids, where a
-    symmetric flow moves along r only and the 1D model must be reproduced. On Cartesian Noh the equal split
-    measured better (relative L1 at 200^2: 0.00856 equal, 0.0097 split), so it stays the default there."""
+    symmetric flow moves along r only and the 1D model must be reproduced. On Cartesian Noh the equal split was
+    the more accurate, so it stays the default there."""
+
+    def __check_init__(self):
+        for b in self.base if isinstance(self.base, tuple) else (self.base,):
+            if not b.nonnegative:
+                raise ValueError(
+                    f"PositiveRemesher: the base kernel {type(b).__name__} has negative weights, so the low-order "
+                    "remesh would not keep rho e >= 0"
+                )
+            if b.radius > self.kernel.radius:
+                raise ValueError(
+                    f"PositiveRemesher: the base kernel {type(b).__name__} (radius {b.radius}) is wider than the "
+                    f"sharp kernel {type(self.kernel).__name__} (radius {self.kernel.radius}); the antidiffusive "
+                    "fluxes are written on the sharp kernel's stencil"
+                )
+        if self.repair_particles and self.kernel.radius > DONOR_RADIUS:
+            raise ValueError(
+                f"PositiveRemesher: the particle repair donates within {DONOR_RADIUS} cells (the reach of a "
+                f"kernel of that radius), less than the radius {self.kernel.radius} of "
+                f"{type(self.kernel).__name__}; widen repair.DONOR_RADIUS or set repair_particles=False"
+            )
 
     @property
     def limiter_radius(self) -> int:
@@ -292,7 +348,7 @@ class PositiveRemesher(AbstractRemesher):
 
     @property
     def compiles_slowly(self) -> bool:
-        """The limiter and the repair compile slowly (a polar level of 200 rings: 7.7 s a step unrolled)."""
+        """The limiter and the repair compile slowly: a two-level program runs their stages as loops."""
         return True
 
     def repair(self, mass, mom0, ener0, mom, ener):
@@ -302,6 +358,14 @@ class PositiveRemesher(AbstractRemesher):
 
     def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None):
         out = positive_remesh(
-            lam, conserved, n_mom, self.bounded, self.base, volumes, self.diffusion, self.split_by_flux
+            lam,
+            conserved,
+            n_mom,
+            kernel=self.kernel,
+            base=self.base,
+            bounded=self.bounded,
+            volumes=volumes,
+            diffusion=self.diffusion,
+            split_by_flux=self.split_by_flux,
         )
         return out, None if extra is None else remesh(self.kernel, lam, extra)

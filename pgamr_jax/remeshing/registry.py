@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from .kernels import AbstractKernel, CubicBSpline, MPrime4
+from .kernels import AbstractKernel, CubicBSpline, LinearHat, MPrime4
 from .plain import AbstractRemesher, KernelRemesher
 from .positive import EXCHANGE, PositiveRemesher
 
@@ -20,10 +20,10 @@ KERNELS: dict[str, Callable[[], AbstractKernel]] = {"mp4": MPrime4, "bspline4": 
 LIMITERS: dict[str, Callable[[AbstractKernel], AbstractRemesher]] = {
     "none": lambda k: KernelRemesher(k),
     "positive": lambda k: PositiveRemesher(k),
-    "positive_hat": lambda k: PositiveRemesher(k, base="hat"),
-    "positive_polar": lambda k: PositiveRemesher(k, base=("bspline", "hat")),
+    "positive_hat": lambda k: PositiveRemesher(k, base=LinearHat()),
+    "positive_polar": lambda k: PositiveRemesher(k, base=(CubicBSpline(), LinearHat())),
     "bounded": lambda k: PositiveRemesher(k, bounded=True),
-    "bounded_mapped": lambda k: PositiveRemesher(k, bounded=True, base="hat", diffusion=EXCHANGE),
+    "bounded_mapped": lambda k: PositiveRemesher(k, bounded=True, base=LinearHat(), diffusion=EXCHANGE),
 }
 """`numerics.limiter`: none; positivity-preserving flux correction on the B-spline base; on the hat base (rest
 states exact on mapped grids); B-spline in r and hat in theta (polar grids); with local density bounds (no new

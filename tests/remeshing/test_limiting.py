@@ -9,7 +9,7 @@ from pgamr_jax.boundary import Outflow, Reflect
 from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.geometry import Radial
 from pgamr_jax.physics import Params
-from pgamr_jax.remeshing import EXCHANGE, CubicBSpline, LinearHat, MPrime4, PositiveRemesher, remesh
+from pgamr_jax.remeshing import EXCHANGE, AbstractKernel, CubicBSpline, LinearHat, MPrime4, PositiveRemesher, remesh
 from pgamr_jax.remeshing.positive import antidiffusive_fluxes, positive_remesh
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.scenes import Riemann
@@ -17,18 +17,58 @@ from pgamr_jax.state import State
 from pgamr_jax.step import LevelSolver
 
 
-@pytest.mark.parametrize("base", ["bspline", "hat"])
+@pytest.mark.parametrize(
+    "sharp, base",
+    [(MPrime4(), CubicBSpline()), (MPrime4(), LinearHat()), (CubicBSpline(), LinearHat())],
+    ids=["mp4-bspline", "mp4-hat", "bspline-hat"],
+)
 @pytest.mark.parametrize("shape", [(40,), (18, 18)], ids=["1d", "2d"])
-def test_flux_decomposition_is_exact(shape, base):
-    """remesh_base(q) - sum_a D_a(Phi_a) equals the M'4 remesh to round-off, so C = 1 is plain M'4."""
+def test_flux_decomposition_is_exact(shape, sharp, base):
+    """remesh_base(q) - sum_a D_a(Phi_a) equals the sharp kernel's remesh to round-off, so C = 1 is the plain sharp
+    remesh; the decomposition needs only two partitions of unity, the base's stencil within the sharp one's."""
     rng = np.random.default_rng(0)
     lam = jnp.asarray(rng.uniform(-0.95, 0.95, (len(shape),) + shape))
     q = jnp.asarray(rng.normal(size=(3,) + shape))
-    rebuilt = remesh({"hat": LinearHat(), "bspline": CubicBSpline()}[base], lam, q)
-    for a, phi in enumerate(antidiffusive_fluxes(lam, q, base)):
+    rebuilt = remesh(base, lam, q)
+    for a, phi in enumerate(antidiffusive_fluxes(lam, q, sharp, base)):
         rebuilt = rebuilt - (phi - jnp.roll(phi, 1, 1 + a))
     inner = (slice(None),) + tuple(slice(3, -3) for _ in shape)  # the edges miss particles beyond the array
-    np.testing.assert_allclose(np.asarray(rebuilt)[inner], np.asarray(remesh(MPrime4(), lam, q))[inner], atol=5e-15)
+    np.testing.assert_allclose(np.asarray(rebuilt)[inner], np.asarray(remesh(sharp, lam, q))[inner], atol=5e-15)
+
+
+class _WideHat(AbstractKernel):
+    """A positive kernel of radius 3 (the hat stretched by 3): wider than M'4 and than the repair's donation."""
+
+    radius = 3
+    nonnegative = True
+
+    def __call__(self, x):
+        return jnp.maximum(1.0 - jnp.abs(x) / 3.0, 0.0) / 3.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"base": MPrime4()}, "negative weights"),
+        ({"base": (CubicBSpline(), MPrime4())}, "negative weights"),
+        ({"base": _WideHat()}, "wider than the sharp kernel"),
+        ({"kernel": _WideHat(), "base": LinearHat()}, "donates within"),
+    ],
+    ids=["negative-base", "negative-axis-base", "wide-base", "wide-kernel-repair"],
+)
+def test_positive_remesher_refuses_what_its_maths_does_not_cover(kwargs, message):
+    """A base with negative weights is not positive, a base wider than the sharp kernel has no face fluxes on its
+    stencil, and the repair's donation reaches only the radius it was built for."""
+    with pytest.raises(ValueError, match=message):
+        PositiveRemesher(**kwargs)
+    if "kernel" in kwargs:  # without the repair the wide sharp kernel is fine
+        PositiveRemesher(**kwargs, repair_particles=False)
+
+
+def test_positive_remesher_takes_base_names():
+    """The names of the positive bases build the same remesher as the kernel objects."""
+    assert PositiveRemesher(base="hat") == PositiveRemesher(base=LinearHat())
+    assert PositiveRemesher(base=("bspline", "hat")) == PositiveRemesher(base=(CubicBSpline(), LinearHat()))
 
 
 MARGIN = 4
@@ -52,8 +92,8 @@ def _rho_e(q, n_mom):
 
 
 BASES = {
-    "bspline": {},
-    "exchange-bounded": {"base": "hat", "diffusion": EXCHANGE, "bounded": True},
+    "bspline": {"kernel": MPrime4(), "base": CubicBSpline()},
+    "exchange-bounded": {"kernel": MPrime4(), "base": LinearHat(), "diffusion": EXCHANGE, "bounded": True},
 }
 
 
@@ -97,7 +137,7 @@ def test_exchange_base_is_plain_mp4_where_no_limiter_acts(shape):
     mom = m * 0.1 * np.stack([wave] * d)
     ener = 2.5 * vol + 0.5 * np.sum(np.asarray(mom) ** 2, axis=0) / m
     q = jnp.concatenate([jnp.asarray(m)[None], jnp.asarray(mom), jnp.asarray(ener)[None]])
-    out = positive_remesh(lam, q, d, base="hat", volumes=vol, diffusion=EXCHANGE)
+    out = positive_remesh(lam, q, d, kernel=MPrime4(), base=LinearHat(), volumes=vol, diffusion=EXCHANGE)
     inner = (slice(None),) + tuple(slice(3, -3) for _ in shape)
     ref = remesh(MPrime4(), lam, q)
     np.testing.assert_allclose(np.asarray(out)[inner], np.asarray(ref)[inner], rtol=1e-13, atol=1e-15)
@@ -113,7 +153,7 @@ def test_bounded_bspline_base_drifts_at_rest_on_a_radial_grid_and_the_exchange_b
     drift = {}
     for name, remesher in (
         ("bspline", PositiveRemesher(bounded=True)),
-        ("exchange", PositiveRemesher(bounded=True, base="hat", diffusion=EXCHANGE)),
+        ("exchange", PositiveRemesher(bounded=True, base=LinearHat(), diffusion=EXCHANGE)),
     ):
         solver = LevelSolver(geo, ((Reflect(), Outflow()),), remesher, MIDPOINT)
         carry, _ = simulate(solver, params, state, TimeControl(t_end=0.2, dt=0.002))

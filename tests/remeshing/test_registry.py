@@ -86,6 +86,16 @@ def test_limiters_act_on_the_inputs(dim):
             assert np.max(np.abs(_remeshed("mp4", limiter, False, dim)[0] - plain)) > 1e-3 * np.max(np.abs(plain))
 
 
+def test_the_b_spline_limited_toward_itself_is_the_b_spline_remesh():
+    """The limiter's sharp kernel is the pair's kernel: the B-spline limited toward the B-spline base has zero
+    antidiffusive fluxes, so it remeshes as the plain B-spline (to round-off: the sums are grouped differently)."""
+    limited, extra = _remeshed("bspline4", "positive", False, "1d")
+    plain, plain_extra = _remeshed("bspline4", "none", False, "1d")
+    scale = np.max(np.abs(plain), axis=1, keepdims=True)
+    np.testing.assert_allclose(limited / scale, plain / scale, rtol=0.0, atol=1e-14)
+    np.testing.assert_array_equal(extra, plain_extra)
+
+
 def test_legacy_names_map_to_registered_pairs():
     for kernel, limiter in LEGACY_KERNELS.values():
         assert kernel in KERNELS and limiter in LIMITERS
