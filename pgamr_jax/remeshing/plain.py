@@ -77,12 +77,12 @@ def computed_apart(fn, *args):
     """fn(*args), compiled as its own computation, whose results XLA writes to memory before any consumer reads.
 
     XLA on CPU removes optimisation barriers before it fuses, and it fuses a cheap producer into every consumer:
-    a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter's step had
-    4x the fused instructions and ran 3.5x slower, measured). The branches of a conditional are compiled apart.
+    a stencil sum read at several offsets by several consumers is then recomputed in each (the limiter's step
+    would be several times larger and slower). The branches of a conditional are compiled apart.
     The predicate is a NaN test of one input element, which XLA cannot fold; the other branch fills the outputs
     with NaN (zeros for integers), so a NaN input stays a NaN output for the guard to report, and only `fn` is
-    compiled (with `fn` in both branches the paper's two-level program held two copies of the limiter's fluxes,
-    1171 optimised HLO lines each per level). Gradients and vmap pass through `lax.cond` as through `fn`."""
+    compiled (with `fn` in both branches a program would hold two copies of it, e.g. of the limiter's fluxes at
+    every level). Gradients and vmap pass through `lax.cond` as through `fn`."""
     probe = jax.tree.leaves(args)[0]
     probe = probe[(0,) * probe.ndim]
 

@@ -1,13 +1,12 @@
 """Conservative repair of particles whose internal energy the particle update drove below a floor.
 
 Why: the positive remeshers keep the remeshed states admissible only if the particles are (`positive.py`), and
-positivity can be lost before remeshing, in the Runge-Kutta update of (m u, m E). Measured at step 1 of LeBlanc
-(N = 400, cfl 0.05): the first light particle (rho = 1e-3, m e = 2.3e-12) is pushed by the heavy gas's pressure
-to u = 4.6 (the post-shock speed is 0.62): a force without the work that pays for it, since the centred energy
-flux div(P u) sees the heavy neighbour's velocity, not its own. Its kinetic energy 2.3e-4 exceeds its total
-energy and m E - |m u|^2 / 2m = -2.3e-4; its neighbours go negative through the stage remesh. In cold gas
-(Noh, e / E = 2e-6) the internal energy is the small difference of two large numbers and any O(dt^2) error in
-the kinetic energy makes it negative (planar Noh at dt = 5e-4, step 1).
+positivity can be lost before remeshing, in the Runge-Kutta update of (m u, m E). At the first step of LeBlanc the
+first light particle is pushed by the heavy gas's pressure to several times the post-shock speed: a force without
+the work that pays for it, since the centred energy flux div(P u) sees the heavy neighbour's velocity, not its
+own. Its kinetic energy exceeds its total energy, so m E - |m u|^2 / 2m < 0, and its neighbours go negative
+through the stage remesh. In cold gas (Noh) the internal energy is the small difference of two large numbers and
+any O(dt^2) error in the kinetic energy makes it negative.
 
 A particle p is repaired where eps_p = m E - |m u|^2 / 2m falls below FLOOR times its value at the start of the
 step, in two conservative steps; both are the identity (bit for bit) where no particle is below its floor:
@@ -31,10 +30,10 @@ step, in two conservative steps; both are the identity (bit for bit) where no pa
 
 Mass is untouched. A particle whose neighbourhood cannot cover its deficit stays below the floor, and the guard
 reports it if the remeshed state is unphysical. The repair runs under `lax.cond` only when some particle is below
-its floor, so the common step pays for one comparison (in 2D it otherwise doubled the step time). Every branch is a
-`jnp.where` with finite operands on both sides, so gradients pass (through the active branch where a repair acts). A
-periodic axis with an odd number of cells pairs its seam differently on the two sides; the repair is then
-conservative only up to what acts at the seam.
+its floor, so the common step pays for one comparison, not for the repair. Every branch is a `jnp.where` with finite
+operands on both sides, so gradients pass (through the active branch where a repair acts). A periodic axis with an
+odd number of cells pairs its seam differently on the two sides; the repair is then conservative only up to what
+acts at the seam.
 """
 
 import jax
@@ -65,9 +64,9 @@ def internal_energy(mass: Array, mom: Array, ener: Array, unrolled: bool = False
     """m e = m E - |m u|^2 / (2 m) per particle (vector components first in mom).
 
     `unrolled` sums the components as v[0] + v[1] (`operators.component_sum`) instead of a reduce, which XLA on
-    CPU runs as a slow library fusion: the test that runs at every stage uses it (noh_polar: 12-20 % faster
-    steps). Inside the repair the reduce stays: there it bounds XLA's fusion of the collision passes into each
-    other, and unrolled, the repair made a polar level compile in 10-11 s instead of 7-8 s (measured)."""
+    CPU runs as a slow library fusion: the test that runs at every stage uses it. Inside the repair the reduce
+    stays: there it bounds XLA's fusion of the collision passes into each other, which unrolled made the repair
+    compile markedly slower."""
     squares = component_sum(mom**2) if unrolled else jnp.sum(mom**2, axis=0)
     return ener - 0.5 * squares / mass
 
@@ -133,7 +132,7 @@ def _box_sum(f: Array, radius: int) -> Array:
     """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond).
 
     One `reduce_window` (a single XLA op) rather than a sum of shifted copies: three box sums at two call sites
-    per RK2 step made that a large program (noh_polar at 200 rings compiled in 8.9 s with it, 7.5 s without)."""
+    per RK2 step made that a large, slow-compiling program."""
     window = (2 * radius + 1,) * f.ndim
     total = jax.lax.reduce_window(f, 0.0, jax.lax.add, window, (1,) * f.ndim, [(radius, radius)] * f.ndim)
     return total - f
