@@ -1,4 +1,4 @@
-"""Noh at t = 0.6 on each geometry's preset: the figures of README's Noh table.
+"""Noh at t = 0.6 on each geometry's preset: the figures of the Noh table in docs/benchmarks.md.
 
 Run: python benchmarks/noh_presets.py [--only NAME ...] [--tag TAG]. Runs each preset as `pgamr run PRESET`
 would (float64) and records its errors (relative L1 over r < 0.8, plateau, wall minimum, shock radius,
