@@ -5,18 +5,53 @@
 Compiled programs are kept in a persistent cache ($PGAMR_COMPILE_CACHE, default ~/.cache/pgamr-jax/xla; "off"
 disables it; see `compile_cache`), so a repeated run of the same set-up loads its program instead of compiling.
 
-Exit codes: 0 success; 2 bad input (one line naming the key or value, no traceback); 3 the run went unphysical
-(message with step, time, cell and quantity; the last good state is written as last_good.h5).
+Exit codes: 0 success; 2 bad input (one line naming the key or value, no traceback), found before anything is
+compiled, the output directory included; 3 the run went unphysical (the guard's finding: step, time, cell and
+quantity; the last good state is written as last_good.h5); 4 the XLA runtime failed (out of memory, a lost
+device): not the input's fault nor the physics', so neither 2 nor 3. An error raised from inside the compiled run
+(below `driver.simulate`) is never taken for bad input, whatever its class: it is a runtime failure or a bug.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 import warnings
 from pathlib import Path
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPHYSICAL = 0, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNPHYSICAL, EXIT_RUNTIME = 0, 2, 3, 4
+
+
+def _out_dir_problem(out: Path) -> str | None:
+    """Why `out` cannot become the output directory (None if it can), checked before a run so that a bad --out
+    costs no compile or run: the nearest existing ancestor must be a writable directory, and `out` itself, if it
+    exists, a directory."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: exists and is not a directory"
+    probe = out
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"--out {out}: {probe} is not a directory"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"--out {out}: {probe} is not writable"
+    return None
+
+
+def _raised_in_run(err: BaseException) -> bool:
+    """Whether `err` came from inside the compiled run (through `driver.simulate`) rather than from reading,
+    checking and building the input before it."""
+    from .driver import simulate
+
+    return any(frame.f_code is simulate.__code__ for frame, _ in traceback.walk_tb(err.__traceback__))
+
+
+def _runtime_message(err: BaseException) -> str:
+    """One line for an XLA runtime error: its first line, which names the status (RESOURCE_EXHAUSTED, ...)."""
+    first = next((line.strip() for line in str(err).splitlines() if line.strip()), type(err).__name__)
+    return f"pgamr: XLA runtime error (device memory or device failure, not the input): {first}"
 
 
 def _format_warning(message, category, filename, lineno, line=None, _default=warnings.formatwarning) -> str:
@@ -133,23 +168,29 @@ def _cmd_run(args) -> int:
     except (ConfigError, io.SnapshotError) as err:
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    out = Path(args.out or cfg.output.dir or Path("runs") / Path(cfg.source).stem)
+    problem = _out_dir_problem(out)
+    if problem is not None:
+        print(f"pgamr: {problem}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    import jax
+
     from . import compile_cache
     from . import runner as runmod
 
     compile_cache.enable()
     runmod.set_precision(cfg)
-    out = Path(args.out or cfg.output.dir or Path("runs") / Path(cfg.source).stem)
-    if out.exists() and not out.is_dir():
-        print(f"pgamr: --out {out}: exists and is not a directory", file=sys.stderr)
-        return EXIT_BAD_INPUT
     try:
         snapshots = out / "snapshots" if cfg.output.every is not None else None
         result = runmod.run(cfg, progress=not args.quiet, restart=args.restart, snapshot_dir=snapshots)
-    except (NotImplementedError, ValueError) as err:
+    except jax.errors.JaxRuntimeError as err:
+        print(_runtime_message(err), file=sys.stderr)
+        return EXIT_RUNTIME
+    except (NotImplementedError, ValueError) as err:  # building the problem (restart file, dt check): the input's
+        if _raised_in_run(err):
+            raise
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    import jax
-
     if jax.process_index() == 0:  # a multi-host run: the state is gathered, one process writes
         runmod.write_outputs(result, out)
     if result.failure is not None:
@@ -165,6 +206,8 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
+    import jax
+
     from .config import ConfigError, load_config
 
     try:
@@ -177,12 +220,16 @@ def _cmd_calibrate(args) -> int:
         from .calibrate import run_calibration
 
         out = Path(args.out or cfg.output.dir or Path("runs") / Path(cfg.source).stem)
-        if out.exists() and not out.is_dir():
-            raise ConfigError(f"--out {out}: exists and is not a directory")
+        problem = _out_dir_problem(out)
+        if problem is not None:
+            raise ConfigError(problem)
         report = run_calibration(cfg, out, progress=not args.quiet)
     except (ConfigError, NotImplementedError) as err:
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except jax.errors.JaxRuntimeError as err:
+        print(_runtime_message(err), file=sys.stderr)
+        return EXIT_RUNTIME
     except RuntimeError as err:  # the run at the starting point is unphysical
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_UNPHYSICAL
@@ -192,8 +239,9 @@ def _cmd_calibrate(args) -> int:
 
 def _cmd_bench(args) -> int:
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        print(f"pgamr: --out {out}: exists and is not a directory", file=sys.stderr)
+    problem = _out_dir_problem(out)
+    if problem is not None:
+        print(f"pgamr: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     from .bench.suite import run_suite
 

@@ -414,6 +414,67 @@ def test_fixed_dt_run_reaches_t_end_exactly(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------
+# 5b. errors in their class: the output directory before any compile; XLA runtime errors apart
+# --------------------------------------------------------------------------------------------
+
+
+def _no_run(*args, **kwargs):
+    raise AssertionError("the run must not start")
+
+
+@pytest.mark.parametrize("command", ["run", "calibrate", "bench"])
+def test_out_under_a_file_exits_2_before_any_compile(tmp_path, monkeypatch, command):
+    """`--out FILE/out` (FILE a regular file) cannot be created: one line, exit 2, and nothing is compiled or run
+    (the run, the calibration and the suite are replaced by a function that fails if called)."""
+    from pgamr_jax import calibrate, driver
+    from pgamr_jax.bench import suite
+
+    monkeypatch.setattr(driver, "compile_lowered", _no_run)
+    monkeypatch.setattr(calibrate, "run_calibration", _no_run)
+    monkeypatch.setattr(suite, "run_suite", _no_run)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory\n")
+    argv = {"run": ["sod", "--quiet"], "calibrate": ["calibrate_sod", "--quiet"], "bench": ["--quick"]}[command]
+    rc, stdout, stderr = run_main([command, *argv, "--out", str(blocker / "out")])
+    assert rc == cli.EXIT_BAD_INPUT, stderr
+    line = one_line(stderr)
+    assert "--out" in line and "a_file" in line and "not a directory" in line, line
+    assert stdout == ""
+    assert blocker.read_text() == "not a directory\n"
+
+
+def _raise_in_compile(error):
+    def compile_lowered(*args, **kwargs):
+        raise error
+
+    return compile_lowered
+
+
+def test_xla_runtime_error_has_its_own_exit_code(tmp_path, monkeypatch):
+    """An XLA runtime error (here a simulated out-of-memory from the compile inside `driver.simulate`) is neither
+    bad input (2) nor an unphysical run (3): exit 4, one line that keeps XLA's status, no outputs."""
+    from pgamr_jax import driver
+
+    oom = jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate 8.00GiB.\ndetails")
+    monkeypatch.setattr(driver, "compile_lowered", _raise_in_compile(oom))
+    out = tmp_path / "out"
+    rc, stdout, stderr = run_main(["run", "sod", "--out", str(out), "--set", "grid.n=[50]", "--quiet"])
+    assert rc == cli.EXIT_RUNTIME == 4
+    line = one_line(stderr)
+    assert "XLA runtime error" in line and "RESOURCE_EXHAUSTED: Out of memory" in line, line
+    assert stdout == "" and not (out / "final.h5").exists() and not (out / "last_good.h5").exists()
+
+
+def test_value_error_from_inside_the_run_is_not_bad_input(tmp_path, monkeypatch):
+    """A ValueError raised inside the compiled run is a bug, not the input's: it is not turned into exit 2."""
+    from pgamr_jax import driver
+
+    monkeypatch.setattr(driver, "compile_lowered", _raise_in_compile(ValueError("a shape the code got wrong")))
+    with pytest.raises(ValueError, match="a shape the code got wrong"):
+        cli.main(["run", "sod", "--out", str(tmp_path / "out"), "--set", "grid.n=[50]", "--quiet"])
+
+
+# --------------------------------------------------------------------------------------------
 # 6. float32
 # --------------------------------------------------------------------------------------------
 
