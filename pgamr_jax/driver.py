@@ -5,6 +5,13 @@ A run is a few jit-compiled segments (for progress and snapshots); inside a segm
 step a guard checks the new state: the first step that produces rho <= 0, p < 0, a non-finite value, a particle
 moving one cell or more, or a non-positive particle volume is recorded (step, time, cell, what) and the state of
 the step before is kept, so the driver can stop with a clear message and the last good state.
+
+In CFL mode the time step is the driver's choice, so a step the guard rejects is first retried from the same
+state with dt halved, a bounded number of times (`TimeControl.max_halvings`), inside the compiled loop; only a
+step that no halving cures stops the run. The acoustic limit is taken from the state at the start of the step and
+cannot see what the step's own stages do (a light gas accelerated by a pressure jump in the first step, an
+expansion into near vacuum): the retry covers that. The retries are counted in the carry (`retried_steps`,
+`retries`). A fixed dt is the user's: a failed step stops the run at once.
 """
 
 from __future__ import annotations
@@ -36,13 +43,15 @@ FAILURES = {
 
 
 class Status(eqx.Module):
-    """Where the run stands: ok, or the first failure (code, step, time, level, flat cell index)."""
+    """Where the run stands: ok, or the first failure (code, step, time, level, flat cell index, and how many
+    times dt had been halved for the failing step)."""
 
     code: Int[Array, ""]
     step: Int[Array, ""]
     time: Float[Array, ""]
     cell: Int[Array, ""]
     level: Int[Array, ""]
+    halvings: Int[Array, ""]
 
     @property
     def ok(self) -> Bool[Array, ""]:
@@ -50,21 +59,27 @@ class Status(eqx.Module):
 
 
 class Carry(eqx.Module):
-    """The loop carry: state, time, step count, status, and the largest displacement seen (in cells)."""
+    """The loop carry: state, time, step count, status, the largest displacement seen (in cells), and the
+    retries of CFL mode: `halvings` of dt for the step being tried (0 for a fresh step), `retried_steps` (steps
+    taken only after at least one halving) and `retries` (rejected tries in all)."""
 
     state: State | Levels
     t: Float[Array, ""]
     step: Int[Array, ""]
     status: Status
     max_displacement: Float[Array, ""]
+    halvings: Int[Array, ""]
+    retried_steps: Int[Array, ""]
+    retries: Int[Array, ""]
 
     @staticmethod
     def start(state: State | Levels, t0: float = 0.0, step0: int = 0) -> Carry:
         """A fresh carry; a restart passes the snapshot's time and step count."""
         dtype = levels_of(state)[0].rho.dtype
         zero_i = jnp.zeros((), jnp.int32)
-        status = Status(zero_i, zero_i, jnp.zeros((), dtype), zero_i, zero_i)
-        return Carry(state, jnp.asarray(t0, dtype), jnp.asarray(step0, jnp.int32), status, jnp.zeros((), dtype))
+        status = Status(zero_i, zero_i, jnp.zeros((), dtype), zero_i, zero_i, zero_i)
+        t, step = jnp.asarray(t0, dtype), jnp.asarray(step0, jnp.int32)
+        return Carry(state, t, step, status, jnp.zeros((), dtype), zero_i, zero_i, zero_i)
 
 
 def levels_of(state: State | Levels) -> tuple[State, ...]:
@@ -110,12 +125,13 @@ def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Arra
     return code, level, cell
 
 
-def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None) -> Carry:
+def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, retry=False) -> Carry:
     """One step; on failure keep the old state and record the failure (only the first one counts).
 
     `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo;
     `check(new, params, info) -> (code, level, cell)` finds the failure (default: the checks of the level states
-    and of StepInfo).
+    and of StepInfo). `retry` (a bool, possibly traced): a failure is not recorded but counted as a rejected
+    try (`carry.halvings` goes up by one, the caller retries with a smaller dt); a good step resets it.
 
     The step runs in a `lax.cond` on the carry's status: after a failure nothing more is computed, and the new
     state is a buffer that the checks and the keep-the-old-state select read, for the reason given at
@@ -136,10 +152,11 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None) 
     code, level, cell = (check or _first_bad)(new, params, info)
     good = (code == 0) & carry.status.ok
     state = jax.tree.map(lambda a, b: jnp.where(good, a, b), new, carry.state)
-    fresh_failure = carry.status.ok & (code != 0)
+    rejected = carry.status.ok & (code != 0) & retry
+    fresh_failure = carry.status.ok & (code != 0) & ~rejected
     status = jax.tree.map(
         lambda a, b: jnp.where(fresh_failure, a, b),
-        Status(code, carry.step + 1, carry.t + dt, cell, level),
+        Status(code, carry.step + 1, carry.t + dt, cell, level, carry.halvings),
         carry.status,
     )
     return Carry(
@@ -148,16 +165,24 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None) 
         jnp.where(good, carry.step + 1, carry.step),
         status,
         jnp.where(good, jnp.maximum(carry.max_displacement, info.max_displacement), carry.max_displacement),
+        jnp.where(rejected, carry.halvings + 1, jnp.where(good, 0, carry.halvings)),
+        carry.retried_steps + (good & (carry.halvings > 0)).astype(jnp.int32),
+        carry.retries + rejected.astype(jnp.int32),
     )
 
 
 class TimeControl(eqx.Module):
-    """Fixed dt, or dt = cfl * acoustic limit; `t_end` is reached exactly (the last step is shortened)."""
+    """Fixed dt, or dt = cfl * acoustic limit; `t_end` is reached exactly (the last step is shortened).
+
+    `max_halvings`: in CFL mode, how many times a rejected step is retried with dt halved before the run stops
+    (dt can shrink by 2^max_halvings for one step; the next step starts again from the CFL limit).
+    """
 
     t_end: float = eqx.field(static=True)
     dt: float | None = eqx.field(static=True, default=None)
     cfl: float | None = eqx.field(static=True, default=None)
     max_steps: int = eqx.field(static=True, default=10_000_000)
+    max_halvings: int = eqx.field(static=True, default=6)
 
     def __check_init__(self):
         if (self.dt is None) == (self.cfl is None):
@@ -205,7 +230,9 @@ def advance_fixed_until(solver: Stepper, params: Params, carry: Carry, k_stop, n
 def advance_cfl(solver: Stepper, params: Params, carry: Carry, t_target, tc: TimeControl, step_cap):
     """Steps of dt = cfl * acoustic limit until t >= t_target, a failure, or step_cap total steps.
 
-    Only t_end clips a step, so the segmentation (progress, snapshots) never changes the result.
+    A rejected step is tried again from the same state with dt halved (one loop iteration per try, the count in
+    `c.halvings`), up to `tc.max_halvings` times; then the guard's failure stops the run. Only t_end clips a
+    step, so the segmentation (progress, snapshots) never changes the result.
     """
 
     def cond(c: Carry):
@@ -213,7 +240,8 @@ def advance_cfl(solver: Stepper, params: Params, carry: Carry, t_target, tc: Tim
 
     def body(c: Carry):
         dt = jnp.minimum(tc.cfl * solver.stable_dt(params, c.state), tc.t_end - c.t)
-        return guarded_step(solver, params, c, dt)
+        dt = jnp.ldexp(dt, -c.halvings)
+        return guarded_step(solver, params, c, dt, retry=c.halvings < tc.max_halvings)
 
     return jax.lax.while_loop(cond, body, carry)
 
@@ -228,9 +256,11 @@ def failure_message(status: Status, shapes: tuple[int, ...] | tuple[tuple[int, .
     shape = shapes if isinstance(shapes[0], int) else shapes[level]
     cell = tuple(int(i) for i in np.unravel_index(int(status.cell), shape))
     where = f"cell {cell}" if code in (1, 2, 3) else "particles near the failing region"
+    halvings = int(status.halvings)
+    tried = f" (still so with dt halved {halvings} times)" if halvings else ""
     return (
         f"unphysical state at step {int(status.step)}, t = {float(status.time):.6g}, level {level}, "
-        f"{where}: {FAILURES[code]}"
+        f"{where}: {FAILURES[code]}{tried}"
     )
 
 

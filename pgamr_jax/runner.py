@@ -513,6 +513,8 @@ def summary(result: Result) -> dict:
         "device": jax.devices()[0].device_kind,
         "devices": p.cfg.devices,
         "max_displacement_cells": float(result.carry.max_displacement),
+        "retried_steps": int(result.carry.retried_steps),
+        "retries": int(result.carry.retries),
         "errors": result.errors() if result.failure is None else {},
         "status": "ok" if result.failure is None else "failed",
         "failure": result.failure,

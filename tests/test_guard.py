@@ -1,14 +1,23 @@
 """The unphysical-state guard names the first violated check and its cell: a non-finite value before density <= 0
 before pressure < 0, the coarse level before the fine one, and a clean state passes (the cell is located only
 after a check has failed, `driver._first_bad`); a failed step is recorded once and the last good state is kept
-(`driver.guarded_step`)."""
+(`driver.guarded_step`); in CFL mode a rejected step is retried from the same state with dt halved, a bounded
+number of times, while a fixed-dt run stops at once (`driver.advance_cfl`)."""
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pgamr_jax.driver import Carry, TimeControl, _first_bad, advance_fixed
+from pgamr_jax.driver import (
+    Carry,
+    TimeControl,
+    _first_bad,
+    advance_cfl,
+    advance_fixed,
+    advance_fixed_until,
+    failure_message,
+)
 from pgamr_jax.hierarchy import Levels
 from pgamr_jax.physics import Params
 from pgamr_jax.state import State
@@ -95,3 +104,66 @@ def test_a_failed_step_is_recorded_and_the_last_good_state_kept_through_the_late
     np.testing.assert_allclose(np.asarray(carry.state.rho), expected, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(np.asarray(carry.state.ener), np.asarray(state.ener))
     assert carry.max_displacement.dtype == state.rho.dtype
+
+
+class Jolted(eqx.Module):
+    """A stepper whose first step moves particles 4 dt cells (an acceleration the acoustic limit cannot see) and
+    every later one 0.5 dt cells; its acoustic limit is 1. With cfl = 0.9 the first step is rejected at dt = 0.9
+    (3.6 cells) and 0.45 (1.8 cells) and taken at 0.225 (0.9 cells)."""
+
+    def stable_dt(self, params, state):
+        return jnp.asarray(1.0)
+
+    def step(self, params, state, t, dt):
+        moved = jnp.where(t == 0.0, 4.0, 0.5) * dt
+        return State(state.rho, state.mom, state.ener + dt), StepInfo(moved, jnp.asarray(1.0))
+
+
+class Emptying(eqx.Module):
+    """A stepper that empties cell 5 whatever dt is: no halving cures it."""
+
+    def stable_dt(self, params, state):
+        return jnp.asarray(1.0)
+
+    def step(self, params, state, t, dt):
+        return State(state.rho.at[..., 5].set(-1.0), state.mom, state.ener), StepInfo(0.1 * dt, jnp.asarray(1.0))
+
+
+def test_cfl_mode_retries_a_rejected_step_with_half_the_dt():
+    """CFL mode: the first step of `Jolted` fails without the retry (max_halvings = 0: would move 3.6 cells); with
+    it the step is taken at dt / 4 after two rejected tries from the same state, and the run reaches t_end."""
+    state = uniform((2, 8))
+    stopped = advance_cfl(Jolted(), PARAMS, Carry.start(state), 3.0, TimeControl(3.0, cfl=0.9, max_halvings=0), 100)
+    assert (int(stopped.status.code), int(stopped.status.step), int(stopped.step)) == (4, 1, 0)
+    assert "particle would move" in failure_message(stopped.status, (2, 8))
+
+    carry = advance_cfl(Jolted(), PARAMS, Carry.start(state), 3.0, TimeControl(3.0, cfl=0.9), 100)
+    assert bool(carry.status.ok) and float(carry.t) == pytest.approx(3.0, abs=1e-15)
+    assert (int(carry.retries), int(carry.retried_steps), int(carry.halvings)) == (2, 1, 0)
+    assert int(carry.step) == 5  # 0.225, then 0.9 three times, then the 0.075 to t_end
+    np.testing.assert_allclose(np.asarray(carry.state.ener), np.asarray(state.ener) + 3.0, rtol=0, atol=1e-14)
+    assert float(carry.max_displacement) == pytest.approx(0.9, abs=1e-15)
+
+
+def test_a_failure_no_halving_cures_stops_with_the_guards_message():
+    """`Emptying` fails at any dt: after max_halvings rejected tries the guard records the failure (step 1, the
+    cell, and how often dt was halved) and keeps the starting state."""
+    state = uniform((2, 8))
+    carry = advance_cfl(Emptying(), PARAMS, Carry.start(state), 1.0, TimeControl(1.0, cfl=0.5, max_halvings=6), 100)
+    status = carry.status
+    assert (int(status.code), int(status.step), int(status.cell), int(status.halvings)) == (2, 1, 5, 6)
+    assert float(status.time) == pytest.approx(0.5 / 64, abs=1e-15)  # the last try's dt
+    assert (int(carry.step), float(carry.t), int(carry.retries), int(carry.retried_steps)) == (0, 0.0, 6, 0)
+    np.testing.assert_array_equal(np.asarray(carry.state.rho), np.asarray(state.rho))
+    message = failure_message(status, (2, 8))
+    assert "step 1" in message and "cell (0, 5)" in message and "density <= 0" in message
+    assert "halved 6 times" in message
+
+
+def test_a_fixed_dt_run_is_never_retried():
+    """Fixed dt is the user's: the first step of `Jolted` at dt = 0.9 stops the run at once, without retries."""
+    tc = TimeControl(t_end=3.0, dt=0.9)
+    carry = advance_fixed_until(Jolted(), PARAMS, Carry.start(uniform((2, 8))), 4, tc.fixed_steps(), tc)
+    assert (int(carry.status.code), int(carry.status.step), int(carry.status.halvings)) == (4, 1, 0)
+    assert (int(carry.step), int(carry.retries), int(carry.retried_steps)) == (0, 0, 0)
+    assert "halved" not in failure_message(carry.status, (2, 8))
