@@ -324,14 +324,18 @@ def test_positivity_advice_names_the_limiter_for_the_geometry(kernel, geometry, 
 
 
 def test_unphysical_123_run(tmp_path):
+    """123 with plain M'4 (its preset has a positive remesher): negative pressure in the first steps, which no
+    halving of dt cures."""
     out = tmp_path / "out"
-    rc, stdout, stderr = run_main(["run", "123", "--out", str(out), "--set", "grid.n=[100]", "--quiet"])
+    argv = ["run", "123", "--out", str(out), "--set", "grid.n=[100]", "--set", "numerics.kernel=mp4", "--quiet"]
+    rc, stdout, stderr = run_main(argv)
     assert rc == 3
     assert stdout == ""
     line = one_line(stderr)
     for part in ("step", "t =", "cell ("):
         assert part in line, (part, line)
     assert "pressure" in line or "density" in line
+    assert "dt halved 6 times" in line
     assert "last_good.h5" in line
     assert "rerun with --set numerics.kernel=mp4_limited;" in line  # the limiter that runs 123 (test_limiting)
     fail_step = _failure_step(line)
@@ -353,6 +357,35 @@ def test_unphysical_123_run(tmp_path):
     assert s["steps"] == fail_step - 1
     assert s["t_end"] == snap.time
     assert s["errors"] == {}
+
+
+RANDOM_RIEMANN = [
+    "--set",
+    "scene.left={rho=0.03402456763596983, u=0.8644427629982996, p=0.09038521311151572}",
+    "--set",
+    "scene.right={rho=11.22290113635221, u=0.19256679686443867, p=19.249474632571445}",
+    "--set",
+    "time.t_end=0.0419",
+    "--set",
+    "grid.n=[200]",
+    "--set",
+    "numerics.kernel=mp4_limited",
+]
+"""A Riemann problem drawn at random: a light gas hit by a heavy one at 213 times its pressure."""
+
+
+def test_a_step_the_cfl_limit_cannot_foresee_is_retried(tmp_path):
+    """The acoustic limit of the initial state does not see the first stage's acceleration of the light gas:
+    the first step at the CFL dt would move a particle a cell or more. It is retried with dt halved and the run
+    reaches t_end; summary.json counts the retried step."""
+    out = tmp_path / "out"
+    rc, stdout, stderr = run_main(["run", "sod", *RANDOM_RIEMANN, "--out", str(out), "--quiet"])
+    assert rc == 0, stderr
+    assert one_line(stdout).startswith("riemann: t = 0.0419 in ")
+    s = read_summary(out)
+    assert s["status"] == "ok" and s["t_end"] == 0.0419
+    assert s["retried_steps"] >= 1 and s["retries"] >= s["retried_steps"]
+    assert s["max_displacement_cells"] < 1.0
 
 
 def _entropy_wave_file(path, **time):

@@ -65,7 +65,7 @@ def test_restart_from_another_problem_is_refused(tmp_path, capsys):
 def test_last_good_snapshot_restarts(tmp_path, capsys):
     """After an unphysical stop (123 with plain M'4), last_good.h5 carries the solver state of the step before."""
     out = tmp_path / "fail"
-    assert main(["run", "123", "--out", str(out), "--quiet"]) == 3
+    assert main(["run", "123", "--out", str(out), "--set", "numerics.kernel=mp4", "--quiet"]) == 3
     capsys.readouterr()
     snap = read_snapshot(out / "last_good.h5")
     c = snap.levels[0].conserved
