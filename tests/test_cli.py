@@ -1,7 +1,8 @@
 """The `pgamr` command line: `pgamr_jax.cli.main(argv)` in-process, and the installed entry point by subprocess.
 
-Checks the contract in README.md and cli.py: exit codes (0 ok, 2 bad input, 3 unphysical run), the one-line
-messages, and the output files (final.h5 / last_good.h5, summary.json, PNG figures) and their contents.
+Checks the contract in README.md and cli.py: exit codes (0 ok, 2 bad input, 3 unphysical run, 4 XLA runtime
+error), the one-line messages, and the output files (final.h5 / last_good.h5, summary.json, PNG figures) and their
+contents.
 Runs are kept tiny (N = 100 in 1D, 16 x 16 in 2D, short t_end).
 """
 
