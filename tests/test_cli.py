@@ -1,7 +1,8 @@
 """The `pgamr` command line: `pgamr_jax.cli.main(argv)` in-process, and the installed entry point by subprocess.
 
-Checks the contract in README.md and cli.py: exit codes (0 ok, 2 bad input, 3 unphysical run), the one-line
-messages, and the output files (final.h5 / last_good.h5, summary.json, PNG figures) and their contents.
+Checks the contract in README.md and cli.py: exit codes (0 ok, 2 bad input, 3 unphysical run, 4 XLA runtime
+error), the one-line messages, and the output files (final.h5 / last_good.h5, summary.json, PNG figures) and their
+contents.
 Runs are kept tiny (N = 100 in 1D, 16 x 16 in 2D, short t_end).
 """
 
@@ -324,14 +325,18 @@ def test_positivity_advice_names_the_limiter_for_the_geometry(kernel, limiter, g
 
 
 def test_unphysical_123_run(tmp_path):
+    """123 with plain M'4 (its preset has a positive remesher): negative pressure in the first steps, which no
+    halving of dt cures."""
     out = tmp_path / "out"
-    rc, stdout, stderr = run_main(["run", "123", "--out", str(out), "--set", "grid.n=[100]", "--quiet"])
+    argv = ["run", "123", "--out", str(out), "--set", "grid.n=[100]", "--set", "numerics.limiter=none", "--quiet"]
+    rc, stdout, stderr = run_main(argv)
     assert rc == 3
     assert stdout == ""
     line = one_line(stderr)
     for part in ("step", "t =", "cell ("):
         assert part in line, (part, line)
     assert "pressure" in line or "density" in line
+    assert "dt halved 6 times" in line
     assert "last_good.h5" in line
     assert "rerun with --set numerics.limiter=bounded;" in line  # the limiter that runs 123 (test_limiting)
     fail_step = _failure_step(line)
@@ -353,6 +358,35 @@ def test_unphysical_123_run(tmp_path):
     assert s["steps"] == fail_step - 1
     assert s["t_end"] == snap.time
     assert s["errors"] == {}
+
+
+RANDOM_RIEMANN = [
+    "--set",
+    "scene.left={rho=0.03402456763596983, u=0.8644427629982996, p=0.09038521311151572}",
+    "--set",
+    "scene.right={rho=11.22290113635221, u=0.19256679686443867, p=19.249474632571445}",
+    "--set",
+    "time.t_end=0.0419",
+    "--set",
+    "grid.n=[200]",
+    "--set",
+    "numerics.limiter=bounded",
+]
+"""A Riemann problem drawn at random: a light gas hit by a heavy one at 213 times its pressure."""
+
+
+def test_a_step_the_cfl_limit_cannot_foresee_is_retried(tmp_path):
+    """The acoustic limit of the initial state does not see the first stage's acceleration of the light gas:
+    the first step at the CFL dt would move a particle a cell or more. It is retried with dt halved and the run
+    reaches t_end; summary.json counts the retried step."""
+    out = tmp_path / "out"
+    rc, stdout, stderr = run_main(["run", "sod", *RANDOM_RIEMANN, "--out", str(out), "--quiet"])
+    assert rc == 0, stderr
+    assert one_line(stdout).startswith("riemann: t = 0.0419 in ")
+    s = read_summary(out)
+    assert s["status"] == "ok" and s["t_end"] == 0.0419
+    assert s["retried_steps"] >= 1 and s["retries"] >= s["retried_steps"]
+    assert s["max_displacement_cells"] < 1.0
 
 
 def _entropy_wave_file(path, **time):
@@ -411,6 +445,67 @@ def test_fixed_dt_run_reaches_t_end_exactly(tmp_path):
         f"fixed-dt run ended at t = {s['t_end']!r} (final.h5 time {t_file!r}), not exactly t_end = 0.2: "
         "the last step must be t_end - carried t, not t_end - k * dt"
     )
+
+
+# --------------------------------------------------------------------------------------------
+# 5b. errors in their class: the output directory before any compile; XLA runtime errors apart
+# --------------------------------------------------------------------------------------------
+
+
+def _no_run(*args, **kwargs):
+    raise AssertionError("the run must not start")
+
+
+@pytest.mark.parametrize("command", ["run", "calibrate", "bench"])
+def test_out_under_a_file_exits_2_before_any_compile(tmp_path, monkeypatch, command):
+    """`--out FILE/out` (FILE a regular file) cannot be created: one line, exit 2, and nothing is compiled or run
+    (the run, the calibration and the suite are replaced by a function that fails if called)."""
+    from pgamr_jax import calibrate, driver
+    from pgamr_jax.bench import suite
+
+    monkeypatch.setattr(driver, "compile_lowered", _no_run)
+    monkeypatch.setattr(calibrate, "run_calibration", _no_run)
+    monkeypatch.setattr(suite, "run_suite", _no_run)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory\n")
+    argv = {"run": ["sod", "--quiet"], "calibrate": ["calibrate_sod", "--quiet"], "bench": ["--quick"]}[command]
+    rc, stdout, stderr = run_main([command, *argv, "--out", str(blocker / "out")])
+    assert rc == cli.EXIT_BAD_INPUT, stderr
+    line = one_line(stderr)
+    assert "--out" in line and "a_file" in line and "not a directory" in line, line
+    assert stdout == ""
+    assert blocker.read_text() == "not a directory\n"
+
+
+def _raise_in_compile(error):
+    def compile_lowered(*args, **kwargs):
+        raise error
+
+    return compile_lowered
+
+
+def test_xla_runtime_error_has_its_own_exit_code(tmp_path, monkeypatch):
+    """An XLA runtime error (here a simulated out-of-memory from the compile inside `driver.simulate`) is neither
+    bad input (2) nor an unphysical run (3): exit 4, one line that keeps XLA's status, no outputs."""
+    from pgamr_jax import driver
+
+    oom = jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate 8.00GiB.\ndetails")
+    monkeypatch.setattr(driver, "compile_lowered", _raise_in_compile(oom))
+    out = tmp_path / "out"
+    rc, stdout, stderr = run_main(["run", "sod", "--out", str(out), "--set", "grid.n=[50]", "--quiet"])
+    assert rc == cli.EXIT_RUNTIME == 4
+    line = one_line(stderr)
+    assert "XLA runtime error" in line and "RESOURCE_EXHAUSTED: Out of memory" in line, line
+    assert stdout == "" and not (out / "final.h5").exists() and not (out / "last_good.h5").exists()
+
+
+def test_value_error_from_inside_the_run_is_not_bad_input(tmp_path, monkeypatch):
+    """A ValueError raised inside the compiled run is a bug, not the input's: it is not turned into exit 2."""
+    from pgamr_jax import driver
+
+    monkeypatch.setattr(driver, "compile_lowered", _raise_in_compile(ValueError("a shape the code got wrong")))
+    with pytest.raises(ValueError, match="a shape the code got wrong"):
+        cli.main(["run", "sod", "--out", str(tmp_path / "out"), "--set", "grid.n=[50]", "--quiet"])
 
 
 # --------------------------------------------------------------------------------------------
