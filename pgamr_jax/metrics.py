@@ -86,6 +86,11 @@ def noh_metrics(
     }
 
 
+SHOCKED_MARGIN = 1.25
+"""`l1_rho_shocked` is taken over r < SHOCKED_MARGIN * r_s: the shocked gas and the band ahead where a smeared or
+misplaced front puts its error."""
+
+
 def blast_metrics(
     r: np.ndarray,
     rho: np.ndarray,
@@ -98,7 +103,9 @@ def blast_metrics(
     peak_exact: float,
 ) -> dict[str, float]:
     """A blast wave's figures of merit: L1 of rho, radial velocity and p (each a (numerical, exact) pair for u_r
-    and p); the shock radius, where the ring-averaged rho falls most steeply outside its peak (the middle of a
+    and p); L1 of rho over the shocked region and a margin ahead of it (r < 1.25 r_s, `l1_rho_shocked`: the
+    grid-wide L1 shrinks with the share of the grid still at rest, so it compares runs only on one grid); the
+    shock radius, where the ring-averaged rho falls most steeply outside its peak (the middle of a
     smeared front; a level crossing would move with the height of the smeared peak); the ring-averaged peak
     density (exact: the strong-shock rho2); and for a square 2D grid the departure from symmetry about x = y."""
     r_ring, rho_ring = ring_average(r, rho, dr)
@@ -108,6 +115,7 @@ def blast_metrics(
     square = rho.ndim == 2 and rho.shape[0] == rho.shape[1]
     return {
         "l1_rho": l1(rho, rho_exact, volume),
+        "l1_rho_shocked": l1(rho, rho_exact, volume, r < SHOCKED_MARGIN * shock_exact),
         "l1_u": l1(u_r[0], u_r[1], volume),
         "l1_p": l1(p[0], p[1], volume),
         "shock_radius": float(0.5 * (r_ring[front] + r_ring[min(front + 1, r_ring.size - 1)])),

@@ -87,9 +87,30 @@ def test_blast_metrics_of_the_exact_sedov_solution():
     rho, u, p = sedov_solution(r, 1.0, 1.4, 2, 1.0)
     shock = sedov_shock(1.0, 1.4, 2, 1.0)
     err = metrics.blast_metrics(r, rho, rho, (u, u), (p, p), r, h, shock.radius, shock.rho)
-    assert err["l1_rho"] == 0.0 and err["l1_u"] == 0.0 and err["l1_p"] == 0.0
+    assert err["l1_rho"] == 0.0 and err["l1_rho_shocked"] == 0.0 and err["l1_u"] == 0.0 and err["l1_p"] == 0.0
     assert abs(err["shock_radius"] - shock.radius) <= h
     assert 0.8 * shock.rho <= err["peak_rho"] <= shock.rho
+
+
+def test_shocked_l1_is_the_grid_l1_over_r_below_five_quarters_of_the_shock_radius():
+    """A unit error in every cell: both L1 figures are 1. An error only ahead of 1.25 r_s counts in the grid-wide
+    L1 only; an error inside the shocked region counts in both, in the shocked one by the share of the volume
+    (here r dr, cylindrical) that lies below 1.25 r_s (t = 0.5: r_s = 0.71, so 1.25 r_s is inside the grid)."""
+    h = 1.2 / 480
+    r = (np.arange(480) + 0.5) * h
+    rho, u, p = sedov_solution(r, 0.5, 1.4, 2, 1.0)
+    shock = sedov_shock(0.5, 1.4, 2, 1.0)
+
+    def score(num):
+        return metrics.blast_metrics(r, num, rho, (u, u), (p, p), r, h, shock.radius, shock.rho)
+
+    inside = r < 1.25 * shock.radius
+    assert score(rho + 1.0)["l1_rho_shocked"] == pytest.approx(1.0, rel=1e-12)
+    ahead = score(np.where(inside, rho, rho + 1.0))
+    assert ahead["l1_rho_shocked"] == 0.0 and ahead["l1_rho"] > 0.0
+    behind = score(np.where(inside, rho + 1.0, rho))
+    assert behind["l1_rho_shocked"] == pytest.approx(1.0, rel=1e-12)
+    assert behind["l1_rho"] == pytest.approx(np.sum(r[inside]) / np.sum(r), rel=1e-12)
 
 
 def test_l1_and_drift_and_order_on_known_values():
