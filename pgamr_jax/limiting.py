@@ -20,10 +20,12 @@ of masses is not a smoothing of densities: with the local bounds, a uniform gas 
 reached a density error of 0.78 in the first cell after 100 steps, and mass came in through the outer edge
 (+6.5 % in spherical Sedov, N = 400; measured). A third positive base avoids both: the hat remesh followed by
 a positive exchange between neighbouring nodes, each sending the fraction c min(V_j, V_j+1) / V_j of its state
-(c = EXCHANGE = 1/6 reproduces the B-spline at rest on a uniform grid). Its net flux c min(V) (U_j / V_j -
-U_j+1 / V_j+1) diffuses the conserved densities, so it vanishes for a uniform state on any grid; it is a flux,
-so M'4 = base - sum_a D_a(Phi_a - X_a) keeps the flux-corrected form. The local bounds compare densities when
-the cell volumes are given.
+(c at most EXCHANGE = 1/6, the B-spline's weight of a neighbour at rest, and at most EXCHANGE_PER_CELL_MOVED
+times the particles' displacement in cells, so that it diffuses like an upwind flux and not by a fixed fraction
+per remesh). Its net flux c min(V) (U_j / V_j - U_j+1 / V_j+1) diffuses the conserved densities, so it
+vanishes for a uniform state on any grid; it is a flux, so M'4 = base - sum_a D_a(Phi_a - X_a) keeps the
+flux-corrected form. The local bounds compare densities when the cell volumes are given, and count the particles
+at their own volumes after the update.
 """
 
 import itertools
@@ -43,6 +45,13 @@ EPS = 0.01
 
 EXCHANGE = 1.0 / 6.0
 """Fraction per face of the positive exchange base (the B-spline's weight of a neighbour at rest)."""
+
+EXCHANGE_PER_CELL_MOVED = 0.25
+"""The exchange fraction of a face is at most this times the larger displacement (in cells) of its two particles.
+A fixed fraction per remesh is a diffusion c h^2 / dt, which grows without bound as dt shrinks at a fixed h (the
+hot centre of a blast sets a small dt for the whole grid) and spreads a shock into the gas at rest ahead of it,
+where the limiter falls back to the base; capped by the displacement, the exchange diffuses like an upwind flux,
+at most |u| h / 4, and vanishes where the gas is at rest (the hat alone is the identity there)."""
 
 
 def antidiffusive_fluxes(
@@ -187,15 +196,17 @@ def axis_shares(base: Array, fluxes: list[Array], n_mom: int) -> list[Array]:
     return out
 
 
-def _exchange(u: Array, vol: Array, axis: int, c: float) -> Array:
+def _exchange(u: Array, vol: Array, lam: Array, axis: int, c: float) -> Array:
     """Face fluxes (j -> j + 1, stored at j) of a positive exchange between neighbouring nodes: node j sends the
-    fraction c min(V_j, V_j+1) / V_j of its state, so the net flux c min(V) (U_j / V_j - U_j+1 / V_j+1) is a
-    diffusion of the conserved densities: zero for a uniform state on any grid, unlike smoothing the masses."""
+    fraction f min(V_j, V_j+1) / V_j of its state, so the net flux f min(V) (U_j / V_j - U_j+1 / V_j+1) is a
+    diffusion of the conserved densities: zero for a uniform state on any grid, unlike smoothing the masses.
+    f = min(c, EXCHANGE_PER_CELL_MOVED max(|lam_j|, |lam_j+1|)), with lam the displacements along the axis."""
     nxt = (-1,)
     v_next = shift(vol, nxt, axis)
     v_min = jnp.minimum(vol, v_next)
     dens, dens_next = u / vol, shift(u, nxt, 1 + axis) / jnp.where(v_next > 0.0, v_next, 1.0)
-    return c * v_min * (dens - dens_next)
+    moved = jnp.maximum(jnp.abs(lam), jnp.abs(shift(lam, nxt, axis)))
+    return jnp.minimum(c, EXCHANGE_PER_CELL_MOVED * moved) * v_min * (dens - dens_next)
 
 
 def _neighbourhood(f: Array, op) -> Array:
@@ -215,13 +226,17 @@ def positive_remesh(
     volumes: Array | None = None,
     diffusion: float = 0.0,
     split_by_flux: bool = False,
+    particle_volumes: Array | None = None,
 ) -> Array:
     """Remesh stacked extensive states (m, m u, m E) with M'4, limited so that rho > 0 and rho e > 0.
 
     With `bounded`, each node's density also stays within the range of the low-order result and of the particles
     in its 3^d neighbourhood (Zalesak's bounds): no new extrema at contacts, where viscosity does not act.
     `volumes` are the cells' (each particle's mass is its cell's density times that volume); without them masses
-    are compared, which is the same only where the volumes are equal (Cartesian grids). With `split_by_flux`, the
+    are compared, which is the same only where the volumes are equal (Cartesian grids). `particle_volumes` (the
+    particles' own, after the update) give the bounds the particles' densities m / V_p: the gas a shock has
+    compressed in this step may reach the node; without them the particles count at their cells' volumes, and
+    the bounds clip the density peak behind a shock. With `split_by_flux`, the
     bar states' convex weights go to the axes in proportion to their fluxes (`axis_shares`), else equally.
     """
     ndim = lam.shape[0]
@@ -232,7 +247,7 @@ def positive_remesh(
         low, fluxes = symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
         if diffusion > 0.0:
             vol = jnp.ones_like(u[0]) if volumes is None else volumes
-            exchange = [_exchange(low, vol, a, diffusion) for a in range(ndim)]
+            exchange = [_exchange(low, vol, lam[a], a, diffusion) for a in range(ndim)]
             for a, phi in enumerate(exchange):
                 low = low - _face_divergence(phi, 1 + a)
             fluxes = [phi - x for phi, x in zip(fluxes, exchange, strict=True)]
@@ -249,6 +264,8 @@ def positive_remesh(
     bounds = None
     if bounded:  # local extremum diminishing: within the range of the low-order state and the particles nearby
         rho_low, rho_p = (base[0], u[0]) if volumes is None else (base[0] / volumes, u[0] / volumes)
+        if particle_volumes is not None and volumes is not None:
+            rho_p = u[0] / jnp.where(particle_volumes > 0.0, particle_volumes, volumes)
         lo = jnp.minimum(_neighbourhood(rho_low, jnp.minimum), _neighbourhood(rho_p, jnp.minimum))
         hi = jnp.maximum(_neighbourhood(rho_low, jnp.maximum), _neighbourhood(rho_p, jnp.maximum))
         bounds = (lo, hi) if volumes is None else (lo * volumes, hi * volumes)
@@ -301,7 +318,8 @@ class PositiveRemesher(AbstractRemesher):
         return repair_particles(mass, mom0, ener0, mom, ener)
 
     def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None):
+        vp = None if extra is None else extra[0]  # the particle volumes (`LevelSolver.remesh_particles`)
         out = positive_remesh(
-            lam, conserved, n_mom, self.bounded, self.base, volumes, self.diffusion, self.split_by_flux
+            lam, conserved, n_mom, self.bounded, self.base, volumes, self.diffusion, self.split_by_flux, vp
         )
         return out, None if extra is None else remesh(self.kernel, lam, extra)
