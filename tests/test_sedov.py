@@ -170,15 +170,18 @@ def test_deposit_puts_e0_in_the_domain():
 
 
 @pytest.mark.parametrize(
-    ("k", "l1", "shock"),
-    [(1, 0.12, 0.02), (2, 0.175, 0.05), (3, 0.29, 0.05)],
+    ("k", "l1", "shock", "peak"),
+    [(1, 0.09, 0.02, 3.8), (2, 0.08, 0.012, 4.2), (3, 0.125, 0.012, 4.1)],
     ids=["planar", "cylindrical", "spherical"],
 )
-def test_radial_sedov_at_n100(k, l1, shock):
-    """mp4_limited_mapped, N = 100 (dr = 0.012), t = 1: reaches t_end (so rho > 0, p >= 0); mass and energy
-    kept to round-off; L1(rho) and shock radius against the exact solution (measured: L1 0.108, 0.158, 0.265;
-    shock 0.016, 0.042, 0.044 too far out, 1.3 to 3.7 cells; N = 400 gives L1 0.0262, 0.0654, 0.128 and
-    0.001, 0.009, 0.011)."""
+def test_radial_sedov_at_n100(k, l1, shock, peak):
+    """mp4_limited_mapped, N = 100 (dr = 0.012), t = 1, the presets' c_q = 0.5, c_l = 0: reaches t_end (so
+    rho > 0, p >= 0); mass and energy kept to round-off; L1(rho), shock radius and ring-averaged peak against the
+    exact solution (measured: L1 0.080, 0.073, 0.112; shock 0.016, 0.006, 0.008 too far out; peak 3.96, 4.38,
+    4.26 of 6). The bounds allow about 10 % on L1 and 5 % on the peak. With the exchange a fixed 1/6 per remesh,
+    the bounds taking the particles at their cells' volumes and c_q = 1, c_l = 0.5 (the settings before), the
+    same runs gave L1 0.108, 0.158, 0.265, shock 0.016, 0.042, 0.044 and peak 3.18, 2.77, 2.56: every L1 and
+    peak bound fails there."""
     preset = {1: "sedov_planar", 2: "sedov_cylindrical", 3: "sedov_spherical"}[k]
     cfg = load_config(preset, ["grid.n=[100]"])
     result = run(cfg)
@@ -187,9 +190,23 @@ def test_radial_sedov_at_n100(k, l1, shock):
     before = np.asarray(result.problem.initial.totals(vol))
     after = np.asarray(result.state.totals(vol))
     drift = np.abs(after[[0, -1]] - before[[0, -1]]) / before[[0, -1]]  # mass, energy
-    assert np.all(drift <= 1e-10), drift  # round-off over up to 1869 steps (measured 2.6e-11)
+    assert np.all(drift <= 1e-10), drift  # round-off over up to 2908 steps (measured 5.7e-12)
     err = result.errors()
     assert err["l1_rho"] <= l1 and abs(err["shock_radius"] - err["shock_radius_exact"]) <= shock, err
+    assert err["peak_rho"] >= peak, err
+
+
+def test_spherical_blast_of_the_issue_at_n200():
+    """Spherical Sedov, gamma = 1.4, e0 = 2, t = 0.4 (shock at 0.822), on [0, 1.2] with N = 200 (half the
+    benchmark's grid, for time): L1(rho) over r < 1.25 r_s, peak and shock against the exact solution (measured
+    0.0646, 4.81 of 6, 0.822; bounds 0.07, 4.6 and one cell). The settings before (see the test above) gave
+    0.198, 3.05 and 0.846, four cells too far out. At N = 400 (benchmarks/sedov_scan.py) the figures are 0.048,
+    5.33 and 0.825, against jf1uids' 0.063, 4.84 and 0.828 on the same grid."""
+    result = run(load_config("sedov_spherical", ["scene.e0=2", "time.t_end=0.4", "grid.n=[200]"]))
+    assert result.failure is None
+    err = result.errors()
+    assert err["l1_rho_shocked"] <= 0.07 and err["peak_rho"] >= 4.6, err
+    assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 1.2 / 200, err
 
 
 def test_quarter_domain_sedov_is_symmetric_and_conservative():
