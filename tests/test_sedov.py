@@ -211,12 +211,13 @@ def test_spherical_blast_of_the_issue_at_n200():
 
 def test_quarter_domain_sedov_is_symmetric_and_conservative():
     """sedov_2d at 40^2 (h = 0.025) to t = 0.3: mass and energy kept to round-off (symmetry planes, gas at rest
-    at the outer edges); L1(rho) <= 0.1 and the shock within 3 cells of the exact 0.411 (measured 0.0903, 2.6
-    cells too far out). Symmetry about x = y: the step is bitwise symmetric evaluated op by op (checked over 30
-    steps), but compiled, XLA's fused multiply-adds break it at 1e-16 and the local density bounds' discrete
-    choices in the near-vacuum centre amplify that to 1.7e-4 within one step (step 14 of 30 at dt = 1e-3). The
-    end value is chaotic in the compiled code's rounding: 1.6e-3 (measured) before the step's fusion was
-    reorganised for speed, 5.2e-3 after, with the same physics (L1 0.0903 both). The particle repair is a second
+    at the outer edges); L1(rho) <= 0.08, the shock within a cell of the exact 0.411 and the ring-averaged peak
+    at least 2.4 (measured 0.0745, 0.425 and 2.52; the preset before, mp4_limited with c_q = 1, c_l = 0.5, gave
+    0.0902, 0.475 (2.6 cells out) and 1.63). Symmetry about x = y: the step is bitwise symmetric evaluated op by
+    op (checked over 30 steps), but compiled, XLA's fused multiply-adds break it at 1e-16 and the local density
+    bounds' discrete choices in the near-vacuum centre amplify that to 1.7e-4 within one step (step 14 of 30 at
+    dt = 1e-3). The end value is chaotic in the compiled code's rounding (measured 1.6e-3 and 5.2e-3 with the
+    same physics before the step's fusion was reorganised; 3.9e-4 now). The particle repair is a second
     amplifier: mp4_positive gives 5.4e-4 with it and 4.4e-10 without (the repair itself is bitwise symmetric
     op by op; compiled, it rounds at 1e-18). So this bounds round-off growth at 1e-2, not the method's symmetry,
     which is exact."""
@@ -227,6 +228,6 @@ def test_quarter_domain_sedov_is_symmetric_and_conservative():
     before, after = (np.asarray(s.totals(vol)) for s in (result.problem.initial, result.state))
     assert abs(after[0] - before[0]) <= 1e-12 * before[0] and abs(after[-1] - before[-1]) <= 1e-12 * before[-1]
     err = result.errors()
-    assert err["asymmetry"] < 1e-2 and err["l1_rho"] <= 0.1
-    assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 3 * 0.025, err
+    assert err["asymmetry"] < 1e-2 and err["l1_rho"] <= 0.08 and err["peak_rho"] >= 2.4, err
+    assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 0.025, err
     assert math.isclose(err["shock_radius_exact"], 0.75 * 0.3**0.5, rel_tol=1e-4)
