@@ -1,12 +1,12 @@
 """Sedov blasts against the exact solution: the presets, a viscosity scan, and a finite-volume peer on one grid.
 
-Run: python benchmarks/sedov_scan.py [--scan] [--peer] [--two-d]. The cases are the radial presets at N = 400 for
-gamma = 1.4 and 5/3 and the spherical case of the issue (e0 = 2, t = 0.4); `--scan` adds a grid of viscosity
+Run: python benchmarks/sedov_scan.py [--scan] [--peer] [--two-d N]. The cases are the radial presets at N = 400
+for gamma = 1.4 and 5/3 and the spherical case of the issue (e0 = 2, t = 0.4); `--scan` adds a grid of viscosity
 coefficients (c_q, c_l) on that spherical case (the coefficients are traced: one compile serves it), `--peer` runs
 jf1uids on the same spherical grid (its spherical mode: HLL, MUSCL, minmod, cfl 0.4, float64) scored by the same
-metrics, and `--two-d` adds sedov_2d at 200^2. Writes benchmarks/results/sedov_scan-<date>.json: per run the
-overrides, whether it finished, and `Result.errors()` (L1 of rho over the grid and over r < 1.25 r_s, shock radius,
-ring-averaged peak, asymmetry).
+metrics, and `--two-d N` adds sedov_2d at N^2 (the preset's 200^2 is slow on CPU). Writes
+benchmarks/results/sedov_scan-<date>.json: per run the overrides, whether it finished, and `Result.errors()` (L1
+of rho over the grid and over r < 1.25 r_s, shock radius, ring-averaged peak, asymmetry).
 """
 
 import argparse
@@ -105,7 +105,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scan", action="store_true", help="scan c_q, c_l on the issue's spherical case")
     parser.add_argument("--peer", action="store_true", help="jf1uids on the issue's spherical case")
-    parser.add_argument("--two-d", action="store_true", help="sedov_2d at 200^2 (slow on CPU)")
+    parser.add_argument("--two-d", type=int, default=0, metavar="N", help="sedov_2d at N^2 (200: the preset)")
     args = parser.parse_args()
     rows = [score(*ISSUE_CASE)]
     for preset, (label, gamma) in itertools.product(
@@ -113,7 +113,7 @@ def main() -> None:
     ):
         rows.append(score(preset, (gamma,)) | {"gamma": label})
     if args.two_d:
-        rows.append(score("sedov_2d", ()))
+        rows.append(score("sedov_2d", (f"grid.n=[{args.two_d}, {args.two_d}]",)))
     if args.scan:
         for c_q, c_l in itertools.product([0.25, 0.5, 1.0], [0.0, 0.1, 0.5]):
             rows.append(score(ISSUE_CASE[0], ISSUE_CASE[1] + (f"viscosity.c_q={c_q}", f"viscosity.c_l={c_l}")))
