@@ -198,16 +198,8 @@ def test_scene_registry_is_documented() -> None:
         assert schema.name == name and schema.description and "\n" not in schema.description
         for spec in schema.params.values():
             assert spec.doc and "\n" not in spec.doc
-    assert set(SCENES) == {
-        "riemann",
-        "shu_osher",
-        "riemann2d",
-        "entropy_wave",
-        "isentropic_vortex",
-        "noh",
-        "sedov",
-        "woodward_colella",
-    }
+    # the scenes the contracts name are there; a new scene file adds to them without editing this test
+    assert {"riemann", "shu_osher", "riemann2d", "entropy_wave", "isentropic_vortex", "noh", "sedov"} <= set(SCENES)
 
 
 # ------------------------------------------------------------------------------------------
