@@ -101,9 +101,8 @@ def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Arra
 
     def locate(fields):
         """The first failing check's code and flat cell, once one has failed: argmax is a variadic reduction,
-        slow on CPU (with three in every step the state checks took 25-30 % of a 512^2 step; in this branch the
-        run measured 6-10 % faster). From the fields, not the masks, which as the branch's operands would be
-        materialised every step."""
+        slow on CPU, so it runs in this branch only, not in every step. From the fields, not the masks, which as
+        the branch's operands would be materialised every step."""
         c_lev, i_lev = zero, zero
         for c, bad in reversed(checks(*fields)):
             hit = jnp.any(bad)

@@ -18,6 +18,9 @@ After Bergdorf, Cottet and Koumoutsakos, as the paper uses it (see ../shared/MET
   others by the coarse level.
 
 The coupling is not conservative (each level counts the interface flux itself): keep shocks inside the block.
+
+The module is longer than most because the transfer matrices, the zone masks and the sub-cycled step are built
+and used together by `TwoLevel`; the adaptive hierarchy is where it will be split (placement apart from transfer).
 """
 
 from __future__ import annotations

@@ -20,6 +20,9 @@ by what crosses the boundary.
 
 Before each remesh the remesher may repair the particles whose internal energy the update drove below a floor
 (the positive remeshers do, conservatively: `remeshing/repair.py`); for the plain kernels this is the identity.
+
+The module is longer than most because `LevelSolver` is one static object whose sub-steps (fields, rates, stages,
+push, remesh, the derived radii) read each other's static data; split apart they would pass it all around.
 """
 
 from __future__ import annotations
