@@ -3,7 +3,7 @@
 Run: python benchmarks/noh_presets.py [--only NAME ...] [--tag TAG]. Runs each preset as `pgamr run PRESET`
 would (float64) and records its errors (relative L1 over r < 0.8, plateau, wall minimum, shock radius,
 asymmetry), wall and compile time. Writes benchmarks/results/noh_presets[-TAG]-<date>.json. Not a test: it
-measures, tests/test_noh_geometry.py asserts the bars.
+measures, tests/scenes/test_noh.py asserts the bars.
 """
 
 import argparse

@@ -10,7 +10,7 @@ Expected: uniform to round-off on every ring. Without the volume-defect correcti
 step changed the density by the remesh's truncation error -U dt cos(theta) (1 - sin(dtheta) / dtheta) / r, and the kink
 of the folded volumes |r| at r = 0 gave the first rings an error first order in the displacement
 (results/polar_translation-2026-12-13.json, measured before the correction). Both are tested in
-tests/test_noh_geometry.py.
+tests/scenes/test_noh.py.
 """
 
 import datetime

@@ -16,7 +16,7 @@ before lambda does (lambda = 1e-3 needs V - v0 ~ 1e-28). We therefore parametris
 proportional to V - v0), in which ln lambda is nearly linear: bisection in s inverts lambda(s) = r / r2 down to
 lambda ~ 1e-30, and the energy integrals are smooth Gauss-Legendre quadratures in s.
 
-Computed here (tests/test_sedov.py) for gamma = 1.4: alpha = 0.538743 (planar), 0.984074 (cylindrical),
+Computed here (tests/scenes/test_sedov.py) for gamma = 1.4: alpha = 0.538743 (planar), 0.984074 (cylindrical),
 0.851072 (spherical); for gamma = 5/3, spherical: 0.493590 (xi0 = 1.151666). Published: 0.851072 is the energy
 that puts the spherical shock at r = 1 at t = 1 (Kamm & Timmes' quad-precision value, ExactPack's standard
 case); ExactPack's planar and cylindrical standard energies 0.0673185 and 0.311357 put the shock at 0.5 and 0.75

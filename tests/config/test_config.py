@@ -33,7 +33,7 @@ from pgamr_jax.config import (
     load_config,
 )
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 PRESETS = list_presets(CONFIGS)
 EXPECTED_PRESETS = {
     "sod",
