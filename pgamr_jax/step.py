@@ -148,7 +148,9 @@ class LevelSolver(AbstractStepper):
         extra = parts.vol[None] if with_volume or corrects else None
 
         def remeshed(lam, stacked, extra):
-            return self.remesher.remesh_conserved(lam, stacked, geo.vector_dim, extra, volumes=vol)
+            return self.remesher.remesh_conserved(
+                lam, stacked, geo.vector_dim, extra, volumes=vol, particle_volumes=parts.vol
+            )
 
         stacked = _stack(mass, parts.mom, parts.ener)
         if not corrects:

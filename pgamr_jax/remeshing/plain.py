@@ -174,10 +174,17 @@ class AbstractRemesher(eqx.Module):
 
     @abc.abstractmethod
     def remesh_conserved(
-        self, lam: Array, conserved: Array, n_mom: int, extra: Array | None = None, volumes: Array | None = None
+        self,
+        lam: Array,
+        conserved: Array,
+        n_mom: int,
+        extra: Array | None = None,
+        volumes: Array | None = None,
+        particle_volumes: Array | None = None,
     ):
         """Remesh stacked (m, m u, m E) and, with the plain kernel, the stacked `extra` fields; `volumes` are the
-        cell volumes of the padded grid (for limiters that compare densities).
+        cell volumes of the padded grid and `particle_volumes` the particles' own (for limiters that compare
+        densities).
 
         Returns (conserved, extra) on the nodes (extra is None if not given).
         """
@@ -196,7 +203,7 @@ class KernelRemesher(AbstractRemesher):
     def repair(self, mass, mom0, ener0, mom, ener):
         return mom, ener
 
-    def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None):
+    def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None, particle_volumes=None):
         if extra is None:
             return remesh(self.kernel, lam, conserved), None
         both = remesh(self.kernel, lam, jnp.concatenate([conserved, extra]))

@@ -360,8 +360,7 @@ class PositiveRemesher(AbstractRemesher):
             return mom, ener
         return repair_particles(mass, mom0, ener0, mom, ener)
 
-    def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None):
-        vp = None if extra is None else extra[0]  # the particle volumes (`LevelSolver.remesh_particles`)
+    def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None, particle_volumes=None):
         out = positive_remesh(
             lam,
             conserved,
@@ -372,6 +371,6 @@ class PositiveRemesher(AbstractRemesher):
             volumes=volumes,
             diffusion=self.diffusion,
             split_by_flux=self.split_by_flux,
-            particle_volumes=vp,
+            particle_volumes=particle_volumes,
         )
         return out, None if extra is None else remesh(self.kernel, lam, extra)

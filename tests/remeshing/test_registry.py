@@ -31,8 +31,9 @@ PAIRS = [("mp4", limiter, False) for limiter in LIMITERS] + [
 
 
 def _inputs(shape):
-    """(lam, conserved, extra, volumes): displacements, admissible extensive states (m, m u, m E) with jumps,
-    two extra fields and cell volumes growing along axis 0 (as on a polar or radial grid)."""
+    """(lam, conserved, extra, volumes, particle volumes): displacements, admissible extensive states (m, m u, m E)
+    with jumps, two extra fields, cell volumes growing along axis 0 (as on a polar or radial grid), and the
+    particles' own volumes, compressed or expanded by up to a half."""
     rng = np.random.default_rng(sum(shape))
     d = len(shape)
     lam = rng.uniform(-0.9, 0.9, (d,) + shape)
@@ -44,7 +45,8 @@ def _inputs(shape):
     ener = vol * (p / 0.4 + 0.5 * rho * np.sum(u**2, axis=0))
     conserved = np.concatenate([m[None], m * u, ener[None]])
     extra = rng.normal(size=(2,) + shape)
-    return lam, conserved, extra, np.array(vol)
+    particle_vol = vol * rng.uniform(0.5, 1.5, shape)
+    return lam, conserved, extra, np.array(vol), particle_vol
 
 
 def _key(kernel, limiter, split, dim):
@@ -56,8 +58,10 @@ def _remeshed(kernel, limiter, split, dim):
     remesher = make_remesher(kernel, limiter)
     if split:
         remesher = dataclasses.replace(remesher, split_by_flux=True)
-    lam, conserved, extra, vol = (jnp.asarray(a) for a in _inputs(SHAPES[dim]))
-    out, out_extra = remesher.remesh_conserved(lam, conserved, len(SHAPES[dim]), extra, volumes=vol)
+    lam, conserved, extra, vol, particle_vol = (jnp.asarray(a) for a in _inputs(SHAPES[dim]))
+    out, out_extra = remesher.remesh_conserved(
+        lam, conserved, len(SHAPES[dim]), extra, volumes=vol, particle_volumes=particle_vol
+    )
     return np.asarray(out), np.asarray(out_extra)
 
 

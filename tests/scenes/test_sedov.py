@@ -212,12 +212,12 @@ def test_spherical_blast_against_the_peer_case_at_n200():
 def test_quarter_domain_sedov_is_symmetric_and_conservative():
     """sedov_2d at 40^2 (h = 0.025) to t = 0.3: mass and energy kept to round-off (symmetry planes, gas at rest
     at the outer edges); L1(rho) <= 0.08, the shock within a cell of the exact 0.411 and the ring-averaged peak
-    at least 2.4 (measured 0.0745, 0.425 and 2.52; the preset before, limiter bounded with c_q = 1, c_l = 0.5, gave
+    at least 2.4 (measured 0.075, 0.425 and 2.66; the preset before, limiter bounded with c_q = 1, c_l = 0.5, gave
     0.0902, 0.475 (2.6 cells out) and 1.63). Symmetry about x = y: the step is bitwise symmetric evaluated op by
     op (checked over 30 steps), but compiled, XLA's fused multiply-adds break it at 1e-16 and the local density
     bounds' discrete choices in the near-vacuum centre amplify that to 1.7e-4 within one step (step 14 of 30 at
     dt = 1e-3). The end value is chaotic in the compiled code's rounding (measured 1.6e-3 and 5.2e-3 with the
-    same physics before the step's fusion was reorganised; 3.9e-4 now). The particle repair is a second
+    same physics before the step's fusion was reorganised; 1.5e-3 now). The particle repair is a second
     amplifier: the positive limiter gives 5.4e-4 with it and 4.4e-10 without (the repair itself is bitwise symmetric
     op by op; compiled, it rounds at 1e-18). So this bounds round-off growth at 1e-2, not the method's symmetry,
     which is exact."""
