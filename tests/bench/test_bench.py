@@ -82,7 +82,7 @@ def test_astronomix_on_sod_is_scored_by_our_exact_solution():
     about 0.014; the bounds hold this configuration's figure with a fifth to spare above and a third below (the
     figure is in the bench's design notes). Below the range would mean the fields scored were not the run's (the
     exact solution scores 0); above it, more smearing or overshoot than a limited second-order scheme has."""
-    pytest.importorskip("astronomix")
+    pytest.importorskip("astronomix", reason="astronomix: bench extra only (it brings orbax, astropy)")
     from pgamr_jax.bench import peers
 
     record = peers.run(SOD_64)
@@ -95,8 +95,8 @@ def test_astronomix_on_sod_is_scored_by_our_exact_solution():
 def test_astronomix_finite_volume_is_jf1uids_continued():
     """The same configuration gives the same fields to round-off in both codes (astronomix continues jf1uids), so
     their bench rows differ only in time."""
-    pytest.importorskip("astronomix")
-    pytest.importorskip("jf1uids")
+    pytest.importorskip("astronomix", reason="astronomix: bench extra only (it brings orbax, astropy)")
+    pytest.importorskip("jf1uids", reason="jf1uids is a peer of the bench extra, not of dev")
     from pgamr_jax.bench import peers
 
     a = peers.run(SOD_64)
