@@ -116,7 +116,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="the small matrix (under 5 minutes on 2 CPU cores)")
     b.add_argument("--out", default="benchmarks/results", help="directory for the JSON results and the charts")
     b.add_argument("--only", nargs="+", choices=PROBLEMS, default=[], metavar="PROBLEM", help="some problems only")
-    b.add_argument("--no-peers", action="store_true", help="our runs only (no pyro2, no jf1uids)")
+    b.add_argument("--no-peers", action="store_true", help="our runs only (no pyro2, jf1uids or astronomix)")
     return p
 
 
