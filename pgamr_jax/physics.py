@@ -14,10 +14,10 @@ from jaxtyping import Array, Real
 from .operators import component_sum
 
 HYPERVISCOSITY = 0.1
-"""Default c_4. Remeshing at small displacements with centred differences is linearly unstable in slow flow
-(0 < U/c < 0.5; `benchmarks/linear_stability.py`); 0.1 is the smallest round value above the c_4 that brings the
-spectral radius of one step back to 1 at every sigma = c dt / h in (0, 1] (plain M'4, RK2; the damping applied
-once a step, `LevelSolver.hyperviscous_rates`), with a margin (docs/design-decisions.md)."""
+"""Default c_4. Remeshing at small displacements with centred differences is linearly unstable in slow flow (0 < U/c <
+0.5; `pgamr_jax/bench/studies/linear_stability.py`); 0.1 is the smallest round value above the c_4 that brings the
+spectral radius of one step back to 1 at every sigma = c dt / h in (0, 1] (plain M'4, RK2; the damping applied once a
+step, `LevelSolver.hyperviscous_rates`), with a margin (docs/design-decisions.md)."""
 
 VISCOSITY_RADIUS = 1
 """q uses div u (one centred difference) before grad(p + q) differentiates it again."""

@@ -207,7 +207,7 @@ class LevelSolver(AbstractStepper):
         """The hyperviscosity's share of the rates, from the state at the start of the step (particles on the
         nodes, r = 1) and added to every stage's rates: the damping is applied once a step, explicitly, at 1/stages
         the cost of a term in every stage (its own error is O(dt h^2) per unit time; the spectral radius stays 1
-        on the whole map, `benchmarks/linear_stability.py`). Filtered and imaged like the other sources."""
+        on the whole map, `pgamr_jax/bench/studies/linear_stability.py`). Filtered and imaged like the other sources."""
         u = fields0.mom / fields0.rho
         c = sound_speed(params, fields0.rho, pressure(params, fields0.rho, fields0.mom, fields0.ener))
         force, work = self._hyperviscous(params, fields0.rho, c, u, dt)

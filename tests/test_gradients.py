@@ -1,7 +1,7 @@
 """Gradients through whole runs: against central finite differences, forward against reverse mode,
 checkpointing that does not change them, and the differentiable loop against the production driver.
 
-Small runs (100 cells, 100-150 steps) keep this fast; the >= 400-step checks are in benchmarks/gradients.py.
+Small runs (100 cells, 100-150 steps) keep this fast; the >= 400-step checks are in bench/studies/gradients.py.
 Central differences with h = 1e-5 agree with jax.grad to <= 1e-7 relative on these runs (measured: 8.5e-8 at
 worst, Sod's c_l); the tolerance 1e-6 leaves a factor 10. The loss is only piecewise smooth (|.| in the L1,
 the limiter, the linear viscosity's switch at div u = 0), so a larger h straddles kinks (measured 6e-5 at h = 1e-4)

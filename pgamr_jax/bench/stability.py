@@ -2,9 +2,10 @@
 
 A periodic 1D grid of n cells holds rho = 1, p = 1 / gamma (sound speed c = 1) and velocity U = Mach; the acoustic
 Courant number is sigma = c dt / h, and the particles move lambda = U dt / h cells a step. The Jacobian of
-`LevelSolver.step` at that state (`jax.jacfwd`, float64) is the amplification matrix of all modes at once; its
-largest eigenvalue modulus above 1 is the growth of a small perturbation per step. Used by
-`benchmarks/linear_stability.py` (the map over sigma and Mach) and the tests (the hyperviscosity's default).
+`LevelSolver.step` at that state (`jax.jacfwd`, float64) is the amplification matrix of all modes at once; its largest
+eigenvalue modulus above 1 is the growth of a small perturbation per step. Used by
+`pgamr_jax/bench/studies/linear_stability.py` (the map over sigma and Mach) and the tests (the hyperviscosity's
+default).
 """
 
 from __future__ import annotations

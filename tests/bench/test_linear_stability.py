@@ -12,7 +12,7 @@ MACHS = (0.05, 0.2, 0.4)
 
 @pytest.mark.parametrize("sigma", [0.2, 0.8])
 def test_default_hyperviscosity_keeps_the_spectral_radius_at_one(sigma):
-    """Measured on n = 64 (benchmarks/linear_stability.py): the smallest c_4 for radius 1 is 0.058 at sigma = 0.2
+    """Measured on n = 64 (bench/studies/linear_stability.py): the smallest c_4 for radius 1 is 0.058 at sigma = 0.2
     and 0.048 at 0.8, below the default 0.1. The radius is exactly 1 (the conserved mean), to round-off."""
     radii = spectral_radii(sigma, MACHS, n=32, overrides=["numerics.kernel=mp4", "numerics.limiter=none"])
     assert max(radii) == pytest.approx(1.0, abs=1e-9), radii

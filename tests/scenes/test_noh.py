@@ -181,7 +181,7 @@ def test_noh_polar_coarse_keeps_angular_symmetry_and_is_the_radial_run():
     filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0137, 0.2022); and its ring average
     equals noh_radial (k = 2) at the same dr: max relative density difference over r > 0.05 at most 1e-10
     (measured 2.1e-13; the bar set for it is 1 %). The full dr = 1/400 presets (measured: relative L1 0.00353, plateau
-    15.86, shock 0.2006, wall minimum 15.65, asymmetry 7.9e-12) are a benchmark (`benchmarks/noh_presets.py`)."""
+    15.86, shock 0.2006, wall minimum 15.65, asymmetry 7.9e-12) are a benchmark (`bench/studies/noh_presets.py`)."""
     over = ["grid.n=[100]", "time.dt=0.002"]
     result = run(load_config("noh_polar", over))
     assert result.failure is None

@@ -200,7 +200,7 @@ def test_spherical_blast_against_the_peer_case_at_n200():
     """Spherical Sedov, gamma = 1.4, e0 = 2, t = 0.4 (shock at 0.822), on [0, 1.2] with N = 200 (half the
     benchmark's grid, for time): L1(rho) over r < 1.25 r_s, peak and shock against the exact solution (measured
     0.0646, 4.81 of 6, 0.822; bounds 0.07, 4.6 and one cell). The settings before (see the test above) gave
-    0.198, 3.05 and 0.846, four cells too far out. At N = 400 (benchmarks/sedov_scan.py) the figures are 0.048,
+    0.198, 3.05 and 0.846, four cells too far out. At N = 400 (bench/studies/sedov_scan.py) the figures are 0.048,
     5.33 and 0.825, against jf1uids' 0.063, 4.84 and 0.828 on the same grid."""
     result = run(load_config("sedov_spherical", ["scene.e0=2", "time.t_end=0.4", "grid.n=[200]"]))
     assert result.failure is None

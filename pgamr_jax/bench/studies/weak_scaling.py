@@ -1,6 +1,6 @@
 """Weak scaling of a decomposed level: cell updates per second per device at 1, 2, 4 devices, same cells per device.
 
-    python benchmarks/weak_scaling.py [--devices 1 2 4] [--steps 40] [--quick]
+    python -m pgamr_jax.bench.studies.weak_scaling [--devices 1 2 4] [--steps 40] [--quick]
 
 Without a GPU (or several) the devices are virtual CPU devices (XLA_FLAGS=--xla_force_host_platform_device_count,
 set here before jax starts) that share this machine's cores: the figure then measures the overhead of the
@@ -20,7 +20,6 @@ import json
 import os
 import platform
 import sys
-from pathlib import Path
 
 if "jax" not in sys.modules and "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
@@ -29,12 +28,11 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, run, set_precision  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.driver import simulate  # noqa: E402
 from pgamr_jax.runner import build  # noqa: E402
 from pgamr_jax.sharding import decompose, decompose_two  # noqa: E402
 from pgamr_jax.step import LevelSolver  # noqa: E402
-
-RESULTS = Path(__file__).resolve().parent / "results"
 
 CASES = {
     "cartesian2d": ("isentropic_vortex", lambda k: [f"grid.n=[{64 * k}, 256]"], 0.01),

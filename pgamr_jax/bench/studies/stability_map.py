@@ -1,6 +1,6 @@
 """Stability map: which (CFL, c_q) let sod, lax and noh_radial run to t_end, and where the others fail.
 
-Run: python benchmarks/stability_map.py [--kernel mp4] [--limiter none] [--quick]. Writes
+Run: python -m pgamr_jax.bench.studies.stability_map [--kernel mp4] [--limiter none] [--quick]. Writes
 benchmarks/results/stability-<kernel>-<date>.json and a PNG heat map (green: ran to t_end; red, labelled with the step:
 went unphysical). Uses the cfl control for every scene (noh_radial's preset has a fixed dt; here dt = cfl * acoustic
 limit).
@@ -9,7 +9,6 @@ limit).
 import argparse
 import datetime
 import json
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -19,6 +18,7 @@ jax.config.update("jax_enable_x64", True)
 from matplotlib.figure import Figure  # noqa: E402
 
 from pgamr_jax import load_config  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.runner import run  # noqa: E402
 
 SCENES = ("sod", "lax", "noh_radial")
@@ -55,7 +55,7 @@ def main() -> None:
             "failed_at_step": grid.tolist(),
             "stable_cfl": [c for j, c in enumerate(cfls) if np.all(grid[:, j] == 0)],
         }
-    out = Path(__file__).parent / "results"
+    out = RESULTS
     out.mkdir(exist_ok=True)
     stem = f"stability-{args.kernel}-{datetime.date.today().isoformat()}"
     (out / f"{stem}.json").write_text(json.dumps(results, indent=1) + "\n")

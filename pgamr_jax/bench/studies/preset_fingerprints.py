@@ -1,10 +1,10 @@
 """Every preset at a reduced size: final states saved, so a refactor can be checked to round-off.
 
-Run: python benchmarks/preset_fingerprints.py --save DIR (before a change), then
-python benchmarks/preset_fingerprints.py --compare DIR (after it). Each preset runs a few steps (float64) on a
-smaller grid; --save writes DIR/<preset>.npz (every level's conserved arrays) and DIR/errors.json; --compare
-reruns and prints the largest relative difference per preset, and the errors before and after. Not a test: it
-compares two versions of the code, which a test of one version cannot.
+Run: python -m pgamr_jax.bench.studies.preset_fingerprints --save DIR (before a change), then python -m
+pgamr_jax.bench.studies.preset_fingerprints --compare DIR (after it). Each preset runs a few steps (float64) on a
+smaller grid; --save writes DIR/<preset>.npz (every level's conserved arrays) and DIR/errors.json; --compare reruns and
+prints the largest relative difference per preset, and the errors before and after. Not a test: it compares two versions
+of the code, which a test of one version cannot.
 """
 
 import argparse

@@ -1,20 +1,20 @@
 """Scan of artificial viscosity (c_q, c_l) and Noh heat flux (g1, g2) on noh_radial (k = 2, dr = 1/400, t = 0.6).
 
-Run: python benchmarks/noh_scan.py. One compiled program serves the whole scan (the coefficients are traced),
-each run takes about 0.3 s. Writes benchmarks/results/noh_scan-<date>.json and prints the best five by
-relative L1. The noh presets' coefficients come from this scan.
+Run: python -m pgamr_jax.bench.studies.noh_scan. One compiled program serves the whole scan (the coefficients are
+traced), each run takes about 0.3 s. Writes benchmarks/results/noh_scan-<date>.json and prints the best five by relative
+L1. The noh presets' coefficients come from this scan.
 """
 
 import datetime
 import itertools
 import json
-from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
 from pgamr_jax import load_config  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.driver import Carry, advance_fixed  # noqa: E402
 from pgamr_jax.physics import Params  # noqa: E402
 from pgamr_jax.runner import Result, RunTimings, build  # noqa: E402
@@ -34,7 +34,7 @@ def main() -> None:
         print(rows[-1], flush=True)
     good = sorted((r for r in rows if r["ok"]), key=lambda r: r["rel_l1_rho"])
     print("best:", *good[:5], sep="\n  ")
-    out = Path(__file__).parent / "results" / f"noh_scan-{datetime.date.today().isoformat()}.json"
+    out = RESULTS / f"noh_scan-{datetime.date.today().isoformat()}.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(rows, indent=1) + "\n")
     print(f"wrote {out}")

@@ -11,14 +11,13 @@ h, lambda = U dt / h). Measured (n = 64, plain M'4, RK2):
   a scratch ablation, the radius is 1 everywhere). This was the amplification in Sod's rarefaction fan at N = 3200.
 - with the default c_4 = 0.1 (`physics.hyperviscosity`): 1 everywhere on the map.
 
-Run: python benchmarks/linear_stability.py [--kernel mp4] [--limiter none] [--rk rk2] [--n 64] [--c4 0.1]. Writes
-benchmarks/results/linear_stability-<kernel>-<rk>-c4_<c4>-<date>.json and a PNG map.
+Run: python -m pgamr_jax.bench.studies.linear_stability [--kernel mp4] [--limiter none] [--rk rk2] [--n 64] [--c4 0.1].
+Writes benchmarks/results/linear_stability-<kernel>-<rk>-c4_<c4>-<date>.json and a PNG map.
 """
 
 import argparse
 import datetime
 import json
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -28,6 +27,7 @@ jax.config.update("jax_enable_x64", True)
 from matplotlib.figure import Figure  # noqa: E402
 
 from pgamr_jax.bench.stability import spectral_radii  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.config import HYPERVISCOSITY  # noqa: E402
 
 SIGMAS = (0.1, 0.2, 0.4, 0.8)
@@ -55,7 +55,7 @@ def main() -> None:
         rows.append({"sigma": sigma, "lambda": [m * sigma for m in LAMBDA_OVER_SIGMA], "radius": radii})
         pairs = zip(LAMBDA_OVER_SIGMA, radii, strict=True)
         print(f"sigma {sigma}: " + " ".join(f"{m * sigma:.3f}:{r:.5f}" for m, r in pairs))
-    out = Path("benchmarks/results")
+    out = RESULTS
     out.mkdir(parents=True, exist_ok=True)
     stem = f"linear_stability-{args.kernel}-{args.rk}-c4_{args.c4:g}-{datetime.date.today().isoformat()}"
     result = {

@@ -1,7 +1,7 @@
 """Figures for the single-level core (issue 2): errors, orders, conservation, symmetry, failures, throughput.
 
-Run: python benchmarks/core_figures.py [--quick]. Writes benchmarks/results/core_figures-<date>.json and prints
-a table. Not a test: it measures, the tests assert.
+Run: python -m pgamr_jax.bench.studies.core_figures [--quick]. Writes benchmarks/results/core_figures-<date>.json and
+prints a table. Not a test: it measures, the tests assert.
 """
 
 import argparse
@@ -9,7 +9,6 @@ import datetime
 import json
 import platform
 import sys
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 from pgamr_jax import load_config, run  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.metrics import convergence_order, diagonal_asymmetry  # noqa: E402
 
 
@@ -108,7 +108,7 @@ def main() -> int:
             flush=True,
         )
 
-    res = Path(__file__).parent / "results"
+    res = RESULTS
     res.mkdir(exist_ok=True)
     path = res / f"core_figures-{datetime.date.today().isoformat()}.json"
     path.write_text(json.dumps(out, indent=2, default=float) + "\n")

@@ -1,9 +1,9 @@
 """Translating free stream on polar2d: how far a uniform state moving across the origin stays uniform.
 
-Run: python benchmarks/polar_translation.py. A uniform gas (rho = 1, p = 1) translating at U = 0.1 in x over a
-disc of radius 1 (fold at r = 0, outflow at r = 1), 100 steps of dt = 0.08 / n_r, at 20 x 8 .. 160 x 64 rings,
-plain M'4 and mp4_positive_polar. Records max |rho - 1| and |u - U| over r < 0.5 after 100 steps, and the change
-of each of the first rings after one step. Writes benchmarks/results/polar_translation-<date>.json.
+Run: python -m pgamr_jax.bench.studies.polar_translation. A uniform gas (rho = 1, p = 1) translating at U = 0.1 in x
+over a disc of radius 1 (fold at r = 0, outflow at r = 1), 100 steps of dt = 0.08 / n_r, at 20 x 8 .. 160 x 64 rings,
+plain M'4 and mp4_positive_polar. Records max |rho - 1| and |u - U| over r < 0.5 after 100 steps, and the change of each
+of the first rings after one step. Writes benchmarks/results/polar_translation-<date>.json.
 
 Expected: uniform to round-off on every ring. Without the volume-defect correction
 (`pgamr_jax/remeshing/volume_defect.py`) the remeshed particle volumes do not tile the cells: away from the origin one
@@ -15,7 +15,6 @@ tests/scenes/test_noh.py.
 
 import datetime
 import json
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -23,6 +22,7 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.boundary import AxisFold, Outflow, Periodic  # noqa: E402
 from pgamr_jax.driver import TimeControl, simulate  # noqa: E402
 from pgamr_jax.geometry import Polar  # noqa: E402
@@ -69,7 +69,7 @@ def main() -> None:
             }
             rows.append(row)
             print(json.dumps(row), flush=True)
-    out = Path(__file__).parent / "results" / f"polar_translation-{datetime.date.today().isoformat()}.json"
+    out = RESULTS / f"polar_translation-{datetime.date.today().isoformat()}.json"
     out.write_text(json.dumps({"U": U, "rows": rows}, indent=1) + "\n")
     print(f"wrote {out}")
 

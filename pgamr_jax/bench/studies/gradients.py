@@ -1,6 +1,6 @@
 """Figures for issue 5 (gradients through whole runs, calibration): gradient checks, cost, calibration results.
 
-Run: PYTHONPATH=. python benchmarks/gradients.py [--only cost,calibration]. Writes (updates)
+Run: PYTHONPATH=. python -m pgamr_jax.bench.studies.gradients [--only cost,calibration]. Writes (updates)
 benchmarks/results/gradients-<date>.json and prints each figure. Not a test: it measures, the tests assert
 (tests/test_gradients.py, tests/test_calibrate.py).
 
@@ -38,6 +38,7 @@ import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from pgamr_jax import load_config, run  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.calibrate import problem_loss, run_calibration, with_values  # noqa: E402
 from pgamr_jax.driver import Carry, advance_fixed_until  # noqa: E402
 from pgamr_jax.gradients import sqrt_segment  # noqa: E402
@@ -136,7 +137,7 @@ def cost(rounds: int = 5) -> dict:
 def _peak_rss(program: str) -> int:
     """Peak RSS (bytes) of a fresh process that compiles and runs one program once."""
     cmd = ["/usr/bin/time", "-v", sys.executable, __file__, "--rss-child", program]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}  # this checkout's package
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}  # this checkout's package
     res = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
     return int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", res.stderr).group(1)) * 1024
 
@@ -266,7 +267,7 @@ def polar_step_vjp() -> dict:
 
 def _calibrated_noh_radial() -> dict[str, float]:
     """The best coefficients of the calibrate_noh_radial run recorded in today's results."""
-    path = Path(__file__).parent / "results" / f"gradients-{datetime.date.today().isoformat()}.json"
+    path = RESULTS / f"gradients-{datetime.date.today().isoformat()}.json"
     return json.loads(path.read_text())["calibration"]["calibrate_noh_radial"]["best"]["values"]
 
 
@@ -293,12 +294,12 @@ def main() -> int:
     if args.rss_child:
         _rss_child(args.rss_child)
         return 0
-    path = Path(__file__).parent / "results" / f"gradients-{datetime.date.today().isoformat()}.json"
+    path = RESULTS / f"gradients-{datetime.date.today().isoformat()}.json"
     meta = {
         "machine": platform.node(),
         "device": jax.devices()[0].device_kind,
         "jax": jax.__version__,
-        "command": "PYTHONPATH=. python benchmarks/gradients.py [--only SECTIONS]",
+        "command": "PYTHONPATH=. python -m pgamr_jax.bench.studies.gradients [--only SECTIONS]",
         "package": str(Path(__import__("pgamr_jax").__file__).parent),
     }
     for name in args.only.split(","):

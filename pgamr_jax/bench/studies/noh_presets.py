@@ -1,6 +1,6 @@
 """Noh at t = 0.6 on each geometry's preset: the figures of the Noh table in docs/benchmarks.md.
 
-Run: python benchmarks/noh_presets.py [--only NAME ...] [--tag TAG]. Runs each preset as `pgamr run PRESET`
+Run: python -m pgamr_jax.bench.studies.noh_presets [--only NAME ...] [--tag TAG]. Runs each preset as `pgamr run PRESET`
 would (float64) and records its errors (relative L1 over r < 0.8, plateau, wall minimum, shock radius,
 asymmetry), wall and compile time. Writes benchmarks/results/noh_presets[-TAG]-<date>.json. Not a test: it
 measures, tests/scenes/test_noh.py asserts the bars.
@@ -10,13 +10,13 @@ import argparse
 import datetime
 import json
 import platform
-from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
 from pgamr_jax import load_config, run  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 
 CASES = {
     "noh_radial": ("noh_radial", []),
@@ -53,7 +53,7 @@ def main() -> None:
         rows.append(row)
         print(json.dumps(row), flush=True)
     tag = f"-{args.tag}" if args.tag else ""
-    out = Path(__file__).parent / "results" / f"noh_presets{tag}-{datetime.date.today().isoformat()}.json"
+    out = RESULTS / f"noh_presets{tag}-{datetime.date.today().isoformat()}.json"
     meta = {"machine": platform.node(), "processor": platform.processor(), "jax": jax.__version__}
     out.write_text(json.dumps({**meta, "rows": rows}, indent=1) + "\n")
     print(f"wrote {out}")

@@ -1,17 +1,16 @@
 """Where methods fail: the positivity-preserving options on 123, LeBlanc, Toro 3-5, Lax, Sod, Sedov, entropy wave.
 
-Run: python benchmarks/positivity.py [--limiters bounded,bounded_mapped] [--skip-2d] [--n2d 200]. For each limiter
-(kernel mp4): every 1D case at N = 400 (t_end of its preset; 123 at t = 0.15) with status, min rho, min p, L1(rho) and
-steps (Lax's rho_min / rho_max are its contact extremes); Sod with plain M'4 as the baseline; the three radial Sedov
-presets and (unless --skip-2d) sedov_2d at n2d^2 (about an hour on 2 busy CPU cores); the entropy wave's fitted order
-over N = 64..512. Appends one JSON line per case to benchmarks/results/positivity-<date>.jsonl as it goes.
+Run: python -m pgamr_jax.bench.studies.positivity [--limiters bounded,bounded_mapped] [--skip-2d] [--n2d 200]. For each
+limiter (kernel mp4): every 1D case at N = 400 (t_end of its preset; 123 at t = 0.15) with status, min rho, min p,
+L1(rho) and steps (Lax's rho_min / rho_max are its contact extremes); Sod with plain M'4 as the baseline; the three
+radial Sedov presets and (unless --skip-2d) sedov_2d at n2d^2 (about an hour on 2 busy CPU cores); the entropy wave's
+fitted order over N = 64..512. Appends one JSON line per case to benchmarks/results/positivity-<date>.jsonl as it goes.
 """
 
 import argparse
 import datetime
 import json
 import time
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -19,6 +18,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 from pgamr_jax import load_config  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.metrics import convergence_order  # noqa: E402
 from pgamr_jax.runner import run  # noqa: E402
 
@@ -26,7 +26,7 @@ RIEMANN = {"123": ["time.t_end=0.15"], "leblanc": [], "toro3": [], "toro4": [], 
 SEDOV = ("sedov_planar", "sedov_cylindrical", "sedov_spherical")
 
 
-OUT = Path(__file__).parent / "results" / f"positivity-{datetime.date.today().isoformat()}.jsonl"
+OUT = RESULTS / f"positivity-{datetime.date.today().isoformat()}.jsonl"
 
 
 def record(entry: dict) -> dict:

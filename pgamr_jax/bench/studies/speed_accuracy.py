@@ -1,6 +1,6 @@
 """Speed against accuracy: density L1 error and steady run time over resolutions and remeshing kernels.
 
-    python benchmarks/speed_accuracy.py [--quick]
+    python -m pgamr_jax.bench.studies.speed_accuracy [--quick]
 
 Sod and Lax (1D, cfl 0.4, RK2) at N = 100, 200, 400, 800 with `mp4`, `mp4_positive` and `mp4_limited`, and the
 cylindrical Noh implosion on radial1d (the noh_radial numerics) at N = 100, 200, 400 with RK2 and RK4. Each run
@@ -17,13 +17,11 @@ import datetime
 import json
 import os
 import platform
-from pathlib import Path
 
 import jax
 
 from pgamr_jax import load_config, run, set_precision
-
-RESULTS = Path(__file__).resolve().parent / "results"
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 
 SWEEPS = {
     "sod": (

@@ -1,7 +1,7 @@
 """Two-level figures (issue 4): the paper's Noh run against the uniform fine run, the interface, mass drift,
 speed; Sod with a fine block; the isentropic vortex crossing a fine block (convergence order).
 
-    python benchmarks/two_level.py [--quick]   ->   benchmarks/results/two_level-<date>.json
+    python -m pgamr_jax.bench.studies.two_level [--quick]   ->   benchmarks/results/two_level-<date>.json
 
 Timings are steady wall time (compile excluded, reported apart), measured in this one process back to back.
 """
@@ -12,7 +12,6 @@ import argparse
 import datetime
 import json
 import platform
-from pathlib import Path
 
 import jax
 
@@ -21,11 +20,10 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from pgamr_jax import metrics  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.config import load_config  # noqa: E402
 from pgamr_jax.runner import run  # noqa: E402
 from pgamr_jax.scenes.noh import radius_and_direction  # noqa: E402
-
-RESULTS = Path(__file__).parent / "results"
 
 
 def _timing(res) -> dict:

@@ -1,12 +1,12 @@
 """Sedov blasts against the exact solution: the presets, a viscosity scan, and a finite-volume peer on one grid.
 
-Run: python benchmarks/sedov_scan.py [--scan] [--peer] [--two-d N]. The cases are the radial presets at N = 400
-for gamma = 1.4 and 5/3 and the spherical case compared with a peer (e0 = 2, t = 0.4); `--scan` adds a grid of viscosity
-coefficients (c_q, c_l) on that spherical case (the coefficients are traced: one compile serves it), `--peer` runs
-jf1uids on the same spherical grid (its spherical mode: HLL, MUSCL, minmod, cfl 0.4, float64) scored by the same
+Run: python -m pgamr_jax.bench.studies.sedov_scan [--scan] [--peer] [--two-d N]. The cases are the radial presets at N =
+400 for gamma = 1.4 and 5/3 and the spherical case compared with a peer (e0 = 2, t = 0.4); `--scan` adds a grid of
+viscosity coefficients (c_q, c_l) on that spherical case (the coefficients are traced: one compile serves it), `--peer`
+runs jf1uids on the same spherical grid (its spherical mode: HLL, MUSCL, minmod, cfl 0.4, float64) scored by the same
 metrics, and `--two-d N` adds sedov_2d at N^2 (the preset's 200^2 is slow on CPU). Writes
-benchmarks/results/sedov_scan-<date>.json: per run the overrides, whether it finished, and `Result.errors()` (L1
-of rho over the grid and over r < 1.25 r_s, shock radius, ring-averaged peak, asymmetry).
+benchmarks/results/sedov_scan-<date>.json: per run the overrides, whether it finished, and `Result.errors()` (L1 of rho
+over the grid and over r < 1.25 r_s, shock radius, ring-averaged peak, asymmetry).
 """
 
 import argparse
@@ -14,7 +14,6 @@ import datetime
 import itertools
 import json
 import time
-from pathlib import Path
 
 import jax
 
@@ -23,6 +22,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, metrics, run  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.exact import sedov_shock  # noqa: E402
 from pgamr_jax.runner import build  # noqa: E402
 
@@ -119,7 +119,7 @@ def main() -> None:
             rows.append(score(PEER_CASE[0], PEER_CASE[1] + (f"viscosity.c_q={c_q}", f"viscosity.c_l={c_l}")))
     if args.peer:
         rows.append(jf1uids_spherical(*PEER_CASE))
-    out = Path(__file__).parent / "results" / f"sedov_scan-{datetime.date.today().isoformat()}.json"
+    out = RESULTS / f"sedov_scan-{datetime.date.today().isoformat()}.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(rows, indent=1) + "\n")
     print(f"wrote {out}")
