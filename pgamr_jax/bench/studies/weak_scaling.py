@@ -2,13 +2,13 @@
 
     python -m pgamr_jax.bench.studies.weak_scaling [--devices 1 2 4] [--steps 40] [--quick]
 
-Without a GPU (or several) the devices are virtual CPU devices (XLA_FLAGS=--xla_force_host_platform_device_count,
-set here before jax starts its backends, which importing jax does not do) that share this machine's cores: the
-figure then measures the overhead of the decomposition (halo exchange, reductions, the slab program), not a speed-up. The same command on a node with
-several GPUs measures the real thing. Cases: cartesian2d (isentropic vortex, 64 x 256 cells per device on the same
-box, plain M'4) and polar2d (cold Noh, 100 rings x 60 angles per device, the noh_polar numerics). Each case also
-runs unsplit on one device (`parallel.devices = 1`: no shard_map) and as one slab under shard_map, to separate the
-wrapper's cost.
+Without a GPU (or several) the devices are virtual CPU devices (XLA_FLAGS=--xla_force_host_platform_device_count, set
+here before jax starts its backends, which importing jax does not do) that share this machine's cores: the figure then
+measures the overhead of the decomposition (halo exchange, reductions, the slab program), not a speed-up. The same
+command on a node with several GPUs measures the real thing. Cases: cartesian2d (isentropic vortex, 64 x 256 cells per
+device on the same box, plain M'4) and polar2d (cold Noh, 100 rings x 60 angles per device, the noh_polar numerics).
+Each case also runs unsplit on one device (`parallel.devices = 1`: no shard_map) and as one slab under shard_map, to
+separate the wrapper's cost.
 Writes benchmarks/results/weak_scaling-DATE.json and .png.
 """
 
