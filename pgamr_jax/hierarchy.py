@@ -36,9 +36,6 @@ from jaxtyping import Array, Bool, Float
 
 from .boundary import AbstractBoundary, GridFields, Outflow, pad, set_slab
 from .geometry.base import AbstractGeometry
-from .geometry.cartesian import Cartesian
-from .geometry.polar import Polar
-from .geometry.radial import Radial
 from .physics import Params
 from .remeshing import CubicBSpline, MPrime4, admissible_fraction
 from .state import State
@@ -390,23 +387,8 @@ def _outer(parts: list[np.ndarray], op=np.logical_and) -> np.ndarray:
 
 
 def refine_geometry(geo: AbstractGeometry, axes: tuple[AxisBlock, ...]) -> AbstractGeometry:
-    """The fine block's geometry."""
-    if isinstance(geo, Cartesian):
-        h = geo.spacing
-        lo = tuple(l + ax.start * dx for l, ax, dx in zip(geo.lo, axes, h, strict=True))
-        hi = tuple(l + (ax.start + ax.count) * dx for l, ax, dx in zip(geo.lo, axes, h, strict=True))
-        return Cartesian(tuple(ax.n_fine for ax in axes), lo, hi)
-    if isinstance(geo, Polar):
-        r_ax, t_ax = axes
-        if r_ax.start != 0 or t_ax.ratio != 1:
-            raise ValueError("refinement: a polar fine block is a disc r < R_f, refined in r only")
-        return Polar(r_ax.n_fine, geo.n_theta, r_ax.count * geo.dr)
-    if isinstance(geo, Radial):
-        (ax,) = axes
-        if ax.start != 0:
-            raise ValueError("refinement: a radial fine block starts at r = 0")
-        return Radial(ax.n_fine, ax.count * geo.dr, geo.k)
-    raise ValueError(f"refinement: geometry {geo.name} cannot be refined")
+    """The fine block's geometry (`AbstractGeometry.refine`)."""
+    return geo.refine(axes)
 
 
 def block_cells(
@@ -435,20 +417,11 @@ def block_cells(
 
 
 def block_axes(geo: AbstractGeometry, extent: tuple[float, ...], ratio: int) -> tuple[AxisBlock, ...]:
-    """Per-axis block description from a physical extent: Cartesian (lo_0, hi_0, lo_1, hi_1, ...) snapped to coarse
-    faces; polar and radial (R_f,) with r < R_f refined (polar: whole circle)."""
-    if isinstance(geo, Cartesian):
-        box = tuple(zip(geo.lo, geo.hi, geo.n, strict=True))
-        cells = block_cells(extent, box, disc=False)
-        return tuple(AxisBlock(ratio, i0, i1 - i0, n) for (i0, i1), n in zip(cells, geo.n, strict=True))
-    if isinstance(geo, Polar | Radial):
-        n_r = geo.n_r if isinstance(geo, Polar) else geo.n
-        ((_, count),) = block_cells(extent, ((0.0, geo.r_max, n_r),), disc=True)
-        axes = [AxisBlock(ratio, 0, count, n_r)]
-        if isinstance(geo, Polar):
-            axes.append(AxisBlock(1, 0, geo.n_theta, geo.n_theta))
-        return tuple(axes)
-    raise ValueError(f"refinement: geometry {geo.name} cannot be refined")
+    """Per-axis block description from a physical extent, snapped to coarse faces (`block_cells`) along the
+    geometry's `block_box` axes: a box (lo_0, hi_0, lo_1, hi_1, ...), or a disc's radius (R_f,); the geometry says
+    how every logical axis is refined (`block_spans`: a polar disc covers the whole circle, theta unrefined)."""
+    cells = block_cells(extent, geo.block_box, disc=geo.block_is_disc)
+    return tuple(AxisBlock(*span) for span in geo.block_spans(cells, ratio))
 
 
 def _snap(x: float, side: str, axis: int) -> int:

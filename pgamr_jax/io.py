@@ -1,4 +1,4 @@
-"""HDF5 snapshot output for pgamr-jax (plain numpy, no JAX).
+"""HDF5 snapshot output for pgamr-jax (plain numpy; the coordinates each geometry writes are its `GeometrySpec`'s).
 
 Why: runs must leave self-describing, crash-safe files that post-processing (plots, convergence
 studies) can read back without re-running the solver or knowing its internals.
@@ -14,7 +14,8 @@ File contract (one snapshot per file):
   - ``rho``, ``p``, ``e`` (specific internal energy), ``volume`` (physical cell volume) and
     ``owned`` (bool: the cell belongs to the composite solution), all of the cell shape,
   - ``u``: Cartesian velocity of shape ``cell_shape + (dim,)`` (trailing axis = dimension),
-  - one dataset per cell-centre coordinate, of the cell shape: ``x`` (cartesian1d); ``x``, ``y``
+  - one dataset per cell-centre coordinate, of the cell shape, as the geometry declares them
+    (`GeometrySpec.coords`, written by `AbstractGeometry.output_coords`): ``x`` (cartesian1d); ``x``, ``y``
     (cartesian2d); ``x``, ``y``, ``r``, ``theta`` (polar2d); ``r`` (radial1d).
 
 Where a level carries node coordinates (``LevelData.nodes``, from the geometry), its subgroup ``mesh``
@@ -31,6 +32,7 @@ keep small files fast. Reading problems raise :class:`SnapshotError` with a one-
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +40,7 @@ import h5py
 import numpy as np
 
 from . import xdmf
+from .geometry.registry import GEOMETRY_SPECS
 
 __all__ = [
     "FIELD_NAMES",
@@ -53,13 +56,23 @@ __all__ = [
 
 #: Per-level datasets other than the coordinates.
 FIELD_NAMES: tuple[str, ...] = ("rho", "p", "e", "u", "volume", "owned")
-#: Coordinates required for each known geometry (other geometries may carry any coordinates).
-GEOMETRY_COORDS: dict[str, tuple[str, ...]] = {
-    "cartesian1d": ("x",),
-    "cartesian2d": ("x", "y"),
-    "polar2d": ("x", "y", "r", "theta"),
-    "radial1d": ("r",),
-}
+
+
+class _Coords(Mapping[str, tuple[str, ...]]):
+    """Geometry name -> its cell-centre coordinates, read from the geometry registry on every use."""
+
+    def __getitem__(self, name: str) -> tuple[str, ...]:
+        return GEOMETRY_SPECS[name].coords
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(GEOMETRY_SPECS)
+
+    def __len__(self) -> int:
+        return len(GEOMETRY_SPECS)
+
+
+#: Coordinates required for each known geometry (its `GeometrySpec.coords`; other geometries may carry any).
+GEOMETRY_COORDS: Mapping[str, tuple[str, ...]] = _Coords()
 #: Arrays with more elements than this are stored gzip-compressed.
 GZIP_MIN_SIZE = 100_000
 

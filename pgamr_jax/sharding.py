@@ -40,7 +40,6 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .boundary import AbstractBoundary, GridFields, Periodic
-from .geometry import Cartesian, Polar, Radial
 from .geometry.base import SLAB_AXIS, RowWindow
 from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost
 from .physics import Params
@@ -323,8 +322,6 @@ def _check_cut(solver: LevelSolver, parts: int, devices, at_least: int = 0) -> l
     """The devices, after checking that the level can be cut into `parts` slabs (ValueError naming the key)."""
     devices = list(jax.devices() if devices is None else devices)
     geo = solver.geometry
-    if not isinstance(geo, Cartesian | Polar | Radial):
-        raise ValueError(f"parallel.devices: geometry {geo.name} cannot be decomposed")
     if parts > len(devices):
         hint = " (on CPU: XLA_FLAGS=--xla_force_host_platform_device_count=N before jax starts)"
         raise ValueError(f"parallel.devices: {parts} requested, {len(devices)} available{hint}")
@@ -339,11 +336,5 @@ def _check_cut(solver: LevelSolver, parts: int, devices, at_least: int = 0) -> l
             f"parallel.devices: {parts} slabs of {count} cells are thinner than the {max(solver.ghost, at_least)} "
             "ghost layers"
         )
-    if isinstance(geo, Polar) and geo.pole_rows(solver.ghost).size:
-        last = int(geo.pole_rows(solver.ghost)[-1])  # padded row index = rings from the origin + ghost layers
-        if last >= count:
-            raise ValueError(
-                f"parallel.devices: the pole filter's {last - solver.ghost + 1} rings and their {solver.ghost} "
-                f"ghost layers must lie on the first slab, which has {count} rings: use fewer devices"
-            )
+    geo.check_cut(count, solver.ghost)
     return devices

@@ -71,7 +71,7 @@ class Config:
 
     def __post_init__(self) -> None:
         schema = scene_schema(self.scene.name)
-        if self.grid.geometry not in schema.geometries:
+        if not {self.grid.geometry, self.grid.spec.like} & set(schema.geometries):
             need = " or ".join(schema.geometries)
             raise err("grid.geometry", f"scene '{schema.name}' needs {need}, got {self.grid.geometry}")
         if schema.check_grid is not None:

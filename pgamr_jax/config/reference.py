@@ -2,7 +2,8 @@
 
 Run ``python -m pgamr_jax.config.reference > docs/configuration.md``; a test compares the committed file with what
 this prints, so the reference cannot fall behind the code. Table keys are documented by the attribute docstrings
-of the dataclasses (read from their source), scene parameters by their `ParamSpec`.
+of the dataclasses (read from their source), the ``[grid]`` keys of each geometry by its `GeometrySpec`, scene
+parameters by their `ParamSpec`.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import dataclasses
 import inspect
 import textwrap
 
+from ..geometry.registry import GEOMETRY_SPECS, GeometrySpec, GridKey
 from ..scenes.registry import SCENES
 from . import tables
 from .calibrate import FREE_PARAMS, LOSSES, OPTIMIZERS, CalibrateConfig
@@ -110,6 +112,33 @@ def _table(name: str, cls: type) -> list[str]:
     return lines + [""]
 
 
+def _grid_key(key: GridKey, spec: GeometrySpec) -> str:
+    """The type column of a geometry's `GridKey`."""
+    if key.kind == "floats":
+        kind = f"array of float, length {spec.dim if key.length is None else key.length}"
+    else:
+        kind = key.kind
+    bounds = [f"{op} {b}" for op, b in ((">", key.gt), (">=", key.ge)) if b is not None]
+    if key.multiple_of:
+        bounds.append(f"multiple of {key.multiple_of}")
+    if key.choices is not None:
+        bounds.append("one of " + ", ".join(map(str, key.choices)))
+    return kind + (f" ({', '.join(bounds)})" if bounds else "")
+
+
+def _geometry(spec: GeometrySpec) -> list[str]:
+    lines = [f"### geometry `{spec.name}`", "", f"{spec.description[:1].upper()}{spec.description[1:]}.", ""]
+    count = "1 entry" if spec.n_axes == 1 else f"{spec.n_axes} entries"
+    mapped = " Mapped from a radial axis (a fine block is a disc r < R_f)." if spec.mapped else ""
+    coords = ", ".join(f"`{c}`" for c in spec.coords)
+    lines += [f"Dimension {spec.dim}; `n` has {count}.{mapped} HDF5 coordinates: {coords}.", ""]
+    lines += ["| key | type | default | meaning |", "|---|---|---|---|"]
+    for name, key in spec.keys.items():
+        default = "required" if key.default is None else _value(key.default)
+        lines.append(f"| `{name}` | {_grid_key(key, spec)} | {default} | {key.doc} |")
+    return lines + [""]
+
+
 def _scene(schema: SceneSchema) -> list[str]:
     grid = ", ".join(f"`{k} = {toml_value(v)}`" for k, v in schema.default_grid.items())
     lines = [f"### scene `{schema.name}`", "", f"{schema.description[:1].upper()}{schema.description[1:]}.", ""]
@@ -140,6 +169,9 @@ def reference() -> str:
     assert tuple(_CLASSES) == TABLES[1:]
     for name, cls in _CLASSES.items():
         lines += _table(name, cls)
+    lines += ["## Geometries", "", "The `[grid]` keys each `geometry` takes (the others are refused).", ""]
+    for spec in GEOMETRY_SPECS.values():
+        lines += _geometry(spec)
     lines += ["## Scenes", ""]
     for schema in SCENES.values():
         lines += _scene(schema)

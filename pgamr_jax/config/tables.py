@@ -2,24 +2,28 @@
 
 Each table normalises its values (ints to floats, lists to tuples) and raises a one-line `ConfigError` naming the
 key. The names a table accepts come from the modules that own them: remeshing kernels and limiters from
-`pgamr_jax.remeshing`, scenes from `pgamr_jax.scenes`, the hyperviscosity default from `physics`.
+`pgamr_jax.remeshing`, scenes from `pgamr_jax.scenes`, geometries and the ``[grid]`` keys each takes from
+`pgamr_jax.geometry`, the hyperviscosity default from `physics`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import types
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..hierarchy import block_cells
+from ..geometry.radial import RADIAL_K as _RADIAL_K
+from ..geometry.registry import GEOMETRY_SPECS, GeometrySpec, GridKey
+from ..hierarchy import block_axes
 from ..physics import HYPERVISCOSITY
 from ..remeshing import KERNELS as _KERNEL_REGISTRY
 from ..remeshing import LEGACY_KERNELS
 from ..remeshing import LIMITERS as _LIMITER_REGISTRY
 from ..scenes.registry import SCENES
 from .checks import (
+    Check,
     ConfigError,
     as_bool,
     as_int,
@@ -56,20 +60,39 @@ __all__ = [
     "scene_schema",
 ]
 
-GEOMETRIES: tuple[str, ...] = ("cartesian1d", "cartesian2d", "polar2d", "radial1d")
 RK_METHODS: tuple[str, ...] = ("rk2", "rk4")
 KERNELS: tuple[str, ...] = tuple(_KERNEL_REGISTRY)
 """`numerics.kernel`: the names of `pgamr_jax.remeshing.KERNELS`."""
 LIMITERS: tuple[str, ...] = tuple(_LIMITER_REGISTRY)
 """`numerics.limiter`: the names of `pgamr_jax.remeshing.LIMITERS`."""
-MAPPED_GEOMETRIES: tuple[str, ...] = ("polar2d", "radial1d")
+
+
+class _GeometryNames(Sequence[str]):
+    """The names of the registered geometries that `pick` accepts, read from the registry on every use."""
+
+    def __init__(self, pick: Callable[[GeometrySpec], bool]) -> None:
+        self._pick = pick
+
+    def _names(self) -> tuple[str, ...]:
+        return tuple(name for name, spec in GEOMETRY_SPECS.items() if self._pick(spec))
+
+    def __getitem__(self, index):  # type: ignore[override]
+        return self._names()[index]
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    def __repr__(self) -> str:
+        return repr(self._names())
+
+
+GEOMETRIES: Sequence[str] = _GeometryNames(lambda spec: True)
+"""`grid.geometry`: the names of `pgamr_jax.geometry.GEOMETRY_SPECS`."""
+MAPPED_GEOMETRIES: Sequence[str] = _GeometryNames(lambda spec: spec.mapped)
 """Geometries with a radial axis from r = 0, mapped to a uniform logical grid (a block is a disc; the bounded
 limiter for them is `bounded_mapped`)."""
-RADIAL_K: tuple[int, ...] = (1, 2, 3)
-"""Radial symmetry index: 1 planar, 2 cylindrical, 3 spherical."""
-
-_N_LEN = {"cartesian1d": 1, "cartesian2d": 2, "polar2d": 1, "radial1d": 1}
-_BOX_DIM = {"cartesian1d": 1, "cartesian2d": 2}
+RADIAL_K: tuple[int, ...] = _RADIAL_K
+"""Radial symmetry index: 1 planar, 2 cylindrical, 3 spherical (`geometry.radial`)."""
 
 
 def _set(obj: Any, name: str, value: Any) -> None:
@@ -115,6 +138,39 @@ class PhysicsConfig:
         _set(self, "gamma", real(gt=1)("physics.gamma", self.gamma))
 
 
+def _int_words(key: GridKey) -> str:
+    what = "an even integer" if key.multiple_of == 2 else "an integer"
+    if key.multiple_of not in (None, 1, 2):
+        what = f"a multiple of {key.multiple_of}"
+    return what + ("" if key.ge is None else f" >= {int(key.ge)}")
+
+
+def _grid_check(key: GridKey, spec: GeometrySpec) -> Check:
+    """The checker of a `GridKey` that geometry `spec` declares (floats: one per axis unless a length is given)."""
+    if key.kind == "floats":
+        base = vector(spec.dim if key.length is None else key.length)
+    elif key.kind == "float":
+        base = real(gt=key.gt, ge=key.ge)
+    else:
+
+        def base(path: str, value: Any) -> int:
+            i = as_int(path, value)
+            if (key.ge is not None and i < key.ge) or (key.multiple_of and i % key.multiple_of):
+                raise err(path, f"must be {_int_words(key)}, got {i}")
+            return i
+
+    if key.choices is None:
+        return base
+
+    def check(path: str, value: Any) -> Any:
+        v = base(path, value)
+        if v not in key.choices:
+            raise err(path, f"must be one of {', '.join(map(str, key.choices))}, got {show(v)}")
+        return v
+
+    return check
+
+
 @dataclass(frozen=True)
 class GridConfig:
     """``[grid]``: geometry and resolution of the particle-grid.
@@ -122,6 +178,7 @@ class GridConfig:
     ``n`` has one entry per axis for cartesian grids and the radial count only for polar2d
     (the angular count is ``n_theta``). ``lo``/``hi`` are for cartesian grids, ``r_max`` for
     polar2d / radial1d, ``k`` (1 planar, 2 cylindrical, 3 spherical) for radial1d only.
+    Which keys a geometry takes, their checks and defaults are its `GeometrySpec`'s (`pgamr_jax/geometry/`).
     """
 
     geometry: str
@@ -140,62 +197,51 @@ class GridConfig:
     """radial1d: 1 planar, 2 cylindrical (default), 3 spherical"""
 
     def __post_init__(self) -> None:
-        geo = choice(GEOMETRIES)("grid.geometry", self.geometry)
+        geo = choice(tuple(GEOMETRY_SPECS))("grid.geometry", self.geometry)
         _set(self, "geometry", geo)
+        spec = GEOMETRY_SPECS[geo]
 
         n = self.n
         if not isinstance(n, (list, tuple)) or not all(is_int(v) for v in n):
             raise err("grid.n", f"expected a list of integers, got {show(n)}")
-        if len(n) != _N_LEN[geo]:
-            count = "1 entry" if _N_LEN[geo] == 1 else f"{_N_LEN[geo]} entries"
+        if len(n) != spec.n_axes:
+            count = "1 entry" if spec.n_axes == 1 else f"{spec.n_axes} entries"
             raise err("grid.n", f"{geo} needs {count}, got {show(n)}")
         for v in n:
             if v < 8:
                 raise err("grid.n", f"each entry must be an integer >= 8, got {v}")
         _set(self, "n", tuple(int(v) for v in n))
 
-        def refuse(name: str, hint: str) -> None:
-            if getattr(self, name) is not None:
-                raise err(f"grid.{name}", f"not allowed for geometry {geo} ({hint})")
-
-        def need(name: str) -> Any:
+        options = [f.name for f in dataclasses.fields(self) if f.name not in ("geometry", "n")]
+        unknown = [key for key in spec.keys if key not in options]
+        if unknown:
+            raise err(f"grid.{unknown[0]}", f"geometry {geo} declares a key that [grid] does not have")
+        takes = ", ".join(["n", *spec.keys])
+        for name in options:
+            if name not in spec.keys and getattr(self, name) is not None:
+                raise err(f"grid.{name}", f"not allowed for geometry {geo} (it takes {takes})")
+        for name, key in spec.keys.items():
             value = getattr(self, name)
             if value is None:
-                raise err(f"grid.{name}", f"missing (required for geometry {geo})")
-            return value
+                if key.default is None:
+                    raise err(f"grid.{name}", f"missing (required for geometry {geo})")
+                value = key.default
+            _set(self, name, _grid_check(key, spec)(f"grid.{name}", value))
+        if spec.check is not None:
+            try:
+                spec.check(self)
+            except ValueError as exc:
+                raise ConfigError(exc) from None
 
-        if geo in _BOX_DIM:
-            for name in ("r_max", "n_theta", "k"):
-                refuse(name, "use lo/hi")
-            lo = vector(_BOX_DIM[geo])("grid.lo", need("lo"))
-            hi = vector(_BOX_DIM[geo])("grid.hi", need("hi"))
-            if not all(h > l for l, h in zip(lo, hi, strict=True)):
-                got = f"lo={list(lo)!r}, hi={list(hi)!r}"
-                raise err("grid.hi", f"each entry must be > the grid.lo entry, got {got}")
-            _set(self, "lo", lo)
-            _set(self, "hi", hi)
-            return
-
-        for name in ("lo", "hi"):
-            refuse(name, "use r_max")
-        _set(self, "r_max", real(gt=0)("grid.r_max", need("r_max")))
-        if geo == "polar2d":
-            refuse("k", "k is for radial1d")
-            nt = as_int("grid.n_theta", need("n_theta"))
-            if nt < 8 or nt % 2:
-                raise err("grid.n_theta", f"must be an even integer >= 8, got {nt}")
-            _set(self, "n_theta", nt)
-        else:
-            refuse("n_theta", "n_theta is for polar2d")
-            k = 2 if self.k is None else as_int("grid.k", self.k)
-            if k not in RADIAL_K:
-                raise err("grid.k", f"must be one of {', '.join(map(str, RADIAL_K))}, got {k}")
-            _set(self, "k", k)
+    @property
+    def spec(self) -> GeometrySpec:
+        """The geometry's declaration: its keys, dimension, coordinates and ``build``."""
+        return GEOMETRY_SPECS[self.geometry]
 
     @property
     def ndim(self) -> int:
         """Spatial dimension of the grid (1 or 2)."""
-        return 2 if self.geometry in ("cartesian2d", "polar2d") else 1
+        return self.spec.dim
 
 
 @dataclass(frozen=True)
@@ -323,12 +369,9 @@ class ParallelConfig:
 
 
 def check_block(ref: RefinementConfig, grid: GridConfig) -> None:
-    """The fine block lies inside the domain, on coarse cell faces (`hierarchy.block_cells`, the solver's rule)."""
-    if grid.geometry in MAPPED_GEOMETRIES:
-        box = ((0.0, grid.r_max, grid.n[0]),)
-    else:
-        box = tuple(zip(grid.lo, grid.hi, grid.n, strict=True))
+    """The fine block lies inside the domain, on coarse cell faces (`hierarchy.block_axes`, the solver's rule, on the
+    geometry that the grid builds)."""
     try:
-        block_cells(ref.extent, box, disc=grid.geometry in MAPPED_GEOMETRIES)
+        block_axes(grid.spec.build(grid), tuple(ref.extent), ref.ratio)
     except ValueError as exc:
         raise ConfigError(exc) from None

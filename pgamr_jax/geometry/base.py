@@ -7,7 +7,7 @@ shapes and spacings are Python numbers, fixed at compile time.
 """
 
 import abc
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import equinox as eqx
 import jax
@@ -16,6 +16,9 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .. import operators
+
+if TYPE_CHECKING:  # annotation only: the hierarchy builds its blocks from these geometries
+    from ..hierarchy import AxisBlock
 
 SLAB_AXIS = "slabs"
 """Name of the mesh axis along which a decomposed grid's logical axis 0 is cut (`sharding.py`)."""
@@ -77,6 +80,41 @@ class AbstractGeometry(eqx.Module):
         """Physical Cartesian coordinates of the whole grid's cell corners, shape `node_shape + (d,)` (numpy,
         trailing axis = component): the mesh on which viewers (ParaView, VisIt through `xdmf.py`) show the cell
         data. A 1D grid gives its n + 1 nodes along a line."""
+
+    @abc.abstractmethod
+    def output_coords(self) -> dict[str, np.ndarray]:
+        """Cell-centre coordinates of the whole grid by HDF5 dataset name (numpy, of the cell shape): the names of
+        the geometry's `GeometrySpec.coords` (x; x, y; r; x, y, r, theta)."""
+
+    @abc.abstractmethod
+    def map_cut(self, x: np.ndarray, y: np.ndarray) -> tuple[int, np.ndarray, str]:
+        """The line along which a 2D density map is cut for its profile panel, from the cell centres x, y: the
+        column j of logical axis 1, the distance along it and its label (`runner.report`)."""
+
+    block_is_disc: eqx.AbstractClassVar[bool]
+    """Whether a fine block is a disc r < R_f about the origin, given by its radius (`refinement.extent` = [R_f]),
+    rather than a box given by lo, hi per axis: its interface with the coarse level is then one radius."""
+
+    @property
+    @abc.abstractmethod
+    def block_box(self) -> tuple[tuple[float, float, int], ...]:
+        """(lo, hi, n) of the axes along which `refinement.extent` places a fine block (`hierarchy.block_cells`):
+        every axis of a box, the radial axis (0, r_max, n_r) of a disc."""
+
+    @abc.abstractmethod
+    def block_spans(self, cells: tuple[tuple[int, int], ...], ratio: int) -> tuple[tuple[int, int, int, int], ...]:
+        """The block along every logical axis as (ratio, start, count, n_coarse) (an `AxisBlock`), from its
+        (start, stop) coarse cells along the `block_box` axes and the refinement ratio."""
+
+    @abc.abstractmethod
+    def refine(self, axes: "tuple[AxisBlock, ...]") -> "AbstractGeometry":
+        """The geometry of the fine block `axes` (one `AxisBlock` per logical axis); ValueError naming
+        `refinement` where this geometry cannot refine such a block."""
+
+    @abc.abstractmethod
+    def check_cut(self, count: int, ghost: int) -> None:
+        """Raise ValueError naming `parallel.devices` where slabs of `count` rows of axis 0 (with `ghost` layers)
+        cannot hold what this geometry needs on one slab (`sharding.py`)."""
 
     @abc.abstractmethod
     def volumes(self, ghost: int) -> Float[Array, " *padded"]:

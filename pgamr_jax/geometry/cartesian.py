@@ -8,6 +8,7 @@ from jaxtyping import Array, Float
 
 from .. import operators
 from .base import AbstractGeometry, RowWindow, _masked, rows
+from .registry import GeometrySpec, GridKey
 
 
 class Cartesian(AbstractGeometry):
@@ -20,6 +21,7 @@ class Cartesian(AbstractGeometry):
     window: RowWindow | None = None
 
     operator_radius = operators.CENTRAL_RADIUS
+    block_is_disc = False
 
     def __check_init__(self):
         if not (len(self.n) == len(self.lo) == len(self.hi)):
@@ -52,6 +54,32 @@ class Cartesian(AbstractGeometry):
         """The corners lo + i dx (i = 0 .. n per axis) of the whole box."""
         axes = [np.linspace(l, h, n + 1) for l, h, n in zip(self.lo, self.hi, self.n, strict=True)]
         return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+    def output_coords(self) -> dict[str, np.ndarray]:
+        x = np.asarray(self.centres(0))
+        return {"x": x[0]} if self.ndim == 1 else {"x": x[0], "y": x[1]}
+
+    def map_cut(self, x, y):
+        """The middle column of axis 1: the profile along x at the centre's y."""
+        j = self.shape[1] // 2
+        return j, x[:, j], f"y = {y[0, j]:.4g}"
+
+    @property
+    def block_box(self):
+        return tuple(zip(self.lo, self.hi, self.n, strict=True))
+
+    def block_spans(self, cells, ratio):
+        return tuple((ratio, i0, i1 - i0, n) for (i0, i1), n in zip(cells, self.n, strict=True))
+
+    def refine(self, axes):
+        """The box of the block's coarse cells, with `n_fine` cells per axis."""
+        h = self.spacing
+        lo = tuple(l + ax.start * dx for l, ax, dx in zip(self.lo, axes, h, strict=True))
+        hi = tuple(l + (ax.start + ax.count) * dx for l, ax, dx in zip(self.lo, axes, h, strict=True))
+        return Cartesian(tuple(ax.n_fine for ax in axes), lo, hi)
+
+    def check_cut(self, count, ghost):
+        pass
 
     def volumes(self, ghost: int) -> Float[Array, " *padded"]:
         shape = tuple(n + 2 * ghost for n in self.shape)
@@ -87,3 +115,26 @@ class Cartesian(AbstractGeometry):
         for r in rates[1:]:
             total = total + r
         return 1.0 / jnp.max(_masked(total, mask))
+
+
+def _hi_above_lo(grid) -> None:
+    if not all(h > l for l, h in zip(grid.lo, grid.hi, strict=True)):
+        got = f"lo={list(grid.lo)!r}, hi={list(grid.hi)!r}"
+        raise ValueError(f"grid.hi: each entry must be > the grid.lo entry, got {got}")
+
+
+def _spec(d: int) -> GeometrySpec:
+    return GeometrySpec(
+        name=f"cartesian{d}d",
+        description=f"a box [lo, hi] of {d} ax{'i' if d == 1 else 'e'}s, the identity mapping",
+        dim=d,
+        n_axes=d,
+        keys={"lo": GridKey("floats", "lower corner, one number per axis"), "hi": GridKey("floats", "upper corner")},
+        build=lambda g: Cartesian(tuple(g.n), tuple(g.lo), tuple(g.hi)),
+        coords=("x", "y")[:d],
+        example={"n": [8] * d, "lo": [0.0] * d, "hi": [1.0] * d},
+        check=_hi_above_lo,
+    )
+
+
+SPECS = (_spec(1), _spec(2))

@@ -25,6 +25,7 @@ from .. import operators
 from ..boundary import set_slab
 from ..operators import component_sum
 from .base import AbstractGeometry, RowWindow, _masked, rows
+from .registry import GeometrySpec, GridKey
 
 
 class Polar(AbstractGeometry):
@@ -37,6 +38,7 @@ class Polar(AbstractGeometry):
     window: RowWindow | None = None
 
     operator_radius = operators.CENTRAL_RADIUS
+    block_is_disc = True
     limiter_splits_by_flux: ClassVar[bool] = True
     """A symmetric flow moves along r only, so the positive remesh splits its limiter by the axes' fluxes: the
     run is then its radial1d model (`remeshing.positive.axis_shares`)."""
@@ -94,6 +96,39 @@ class Polar(AbstractGeometry):
         r = np.arange(self.n_r + 1)[:, None] * self.dr
         theta = (np.arange(self.n_theta + 1) % self.n_theta)[None, :] * self.dtheta
         return np.stack([r * np.cos(theta), r * np.sin(theta)], axis=-1)
+
+    def output_coords(self) -> dict[str, np.ndarray]:
+        x = np.asarray(self.centres(0))
+        theta = np.broadcast_to(np.arctan2(x[1], x[0]) % (2 * np.pi), self.shape)
+        return {"x": x[0], "y": x[1], "r": np.hypot(x[0], x[1]), "theta": theta}
+
+    def map_cut(self, x, y):
+        """The first theta column: the profile along r."""
+        return 0, np.hypot(x[:, 0], y[:, 0]), "r (along the first theta column)"
+
+    @property
+    def block_box(self):
+        return ((0.0, self.r_max, self.n_r),)
+
+    def block_spans(self, cells, ratio):
+        """r < R_f refined `ratio` times in r, over the whole circle (theta not refined)."""
+        ((_, count),) = cells
+        return ((ratio, 0, count, self.n_r), (1, 0, self.n_theta, self.n_theta))
+
+    def refine(self, axes):
+        r_ax, t_ax = axes
+        if r_ax.start != 0 or t_ax.ratio != 1:
+            raise ValueError("refinement: a polar fine block is a disc r < R_f, refined in r only")
+        return Polar(r_ax.n_fine, self.n_theta, r_ax.count * self.dr)
+
+    def check_cut(self, count, ghost):
+        """The rings of the pole filter, and their ghost layers, lie on the first slab (`_lowpass`)."""
+        pole = self.pole_rows(ghost)
+        if pole.size and pole[-1] >= count:  # padded row index = rings from the origin + ghost layers
+            raise ValueError(
+                f"parallel.devices: the pole filter's {int(pole[-1]) - ghost + 1} rings and their {ghost} "
+                f"ghost layers must lie on the first slab, which has {count} rings: use fewer devices"
+            )
 
     def volumes(self, ghost: int):
         r = np.abs(self._r(ghost))[:, None]
@@ -251,3 +286,19 @@ class Polar(AbstractGeometry):
         r = jnp.asarray(rows(self.window, self._r(0), 0))[:, None]
         rate = (jnp.abs(u_r) + c) / self.dr + jnp.abs(u_t) / (r * self.dtheta)
         return 1.0 / jnp.max(_masked(rate, mask))
+
+
+SPEC = GeometrySpec(
+    name="polar2d",
+    description="the disc r < r_max in (r, theta) cells, cell-centred in r, theta periodic",
+    dim=2,
+    n_axes=1,
+    keys={
+        "r_max": GridKey("float", "outer radius", gt=0),
+        "n_theta": GridKey("int", "angular cells (even: the fold through the origin)", ge=8, multiple_of=2),
+    },
+    build=lambda g: Polar(g.n[0], g.n_theta, g.r_max),
+    coords=("x", "y", "r", "theta"),
+    example={"n": [8], "r_max": 1.0, "n_theta": 8},
+    mapped=True,
+)

@@ -13,8 +13,11 @@ import numpy as np
 
 from .. import operators
 from .base import AbstractGeometry, RowWindow, _masked, rows
+from .registry import GeometrySpec, GridKey
 
 _OMEGA = {1: 1.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
+RADIAL_K: tuple[int, ...] = tuple(_OMEGA)
+"""Radial symmetry index k: 1 planar, 2 cylindrical, 3 spherical."""
 
 
 class Radial(AbstractGeometry):
@@ -27,6 +30,7 @@ class Radial(AbstractGeometry):
     window: RowWindow | None = None
 
     operator_radius = operators.CENTRAL_RADIUS
+    block_is_disc = True
 
     def __check_init__(self):
         if self.k not in _OMEGA:
@@ -61,6 +65,29 @@ class Radial(AbstractGeometry):
     def output_nodes(self) -> np.ndarray:
         """The cell faces r = i dr (i = 0 .. n) along a line, shape (n + 1, 1)."""
         return (np.arange(self.n + 1) * self.dr)[:, None]
+
+    def output_coords(self) -> dict[str, np.ndarray]:
+        return {"r": np.asarray(self.centres(0))[0]}
+
+    def map_cut(self, x, y):
+        raise ValueError("radial1d is one-dimensional: it has no density map")
+
+    @property
+    def block_box(self):
+        return ((0.0, self.r_max, self.n),)
+
+    def block_spans(self, cells, ratio):
+        ((_, count),) = cells
+        return ((ratio, 0, count, self.n),)
+
+    def refine(self, axes):
+        (ax,) = axes
+        if ax.start != 0:
+            raise ValueError("refinement: a radial fine block starts at r = 0")
+        return Radial(ax.n_fine, ax.count * self.dr, self.k)
+
+    def check_cut(self, count, ghost):
+        pass
 
     def volumes(self, ghost: int):
         r = np.abs(self._radii(ghost))
@@ -101,3 +128,19 @@ class Radial(AbstractGeometry):
 
     def stable_dt(self, u, c, mask=None):
         return self.dr / jnp.max(_masked(jnp.abs(u[0]) + c, mask))
+
+
+SPEC = GeometrySpec(
+    name="radial1d",
+    description="the 1D model of a planar (k = 1), cylindrical (k = 2) or spherical (k = 3) symmetric scene",
+    dim=1,
+    n_axes=1,
+    keys={
+        "r_max": GridKey("float", "outer radius", gt=0),
+        "k": GridKey("int", "1 planar, 2 cylindrical, 3 spherical", choices=RADIAL_K, default=2),
+    },
+    build=lambda g: Radial(g.n[0], g.r_max, g.k),
+    coords=("r",),
+    example={"n": [8], "r_max": 1.0},
+    mapped=True,
+)

@@ -9,9 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..config import MAPPED_GEOMETRIES, Config, ConfigError
+from ..config import Config, ConfigError
 from ..driver import TimeControl
-from ..geometry import Cartesian, Polar, Radial
 from ..geometry.base import AbstractGeometry
 from ..hierarchy import Levels, TwoLevel, block_axes
 from ..physics import Params
@@ -25,14 +24,8 @@ from ..stepper import AbstractStepper
 
 
 def make_geometry(cfg: Config) -> AbstractGeometry:
-    g = cfg.grid
-    if g.geometry in ("cartesian1d", "cartesian2d"):
-        return Cartesian(tuple(g.n), tuple(g.lo), tuple(g.hi))
-    if g.geometry == "radial1d":
-        return Radial(g.n[0], g.r_max, g.k)
-    if g.geometry == "polar2d":
-        return Polar(g.n[0], g.n_theta, g.r_max)
-    raise NotImplementedError(f"grid.geometry: '{g.geometry}' is not implemented yet")
+    """The geometry of `grid.geometry`, built by its `GeometrySpec` from the validated [grid] table."""
+    return cfg.grid.spec.build(cfg.grid)
 
 
 def positivity_advice(cfg: Config, code: int) -> str | None:
@@ -40,7 +33,7 @@ def positivity_advice(cfg: Config, code: int) -> str | None:
     codes 2, 3): plain remeshing stops in the first steps of strong shocks (123, Toro 3-4, LeBlanc)."""
     if code not in (2, 3) or cfg.numerics.limiter != "none":
         return None
-    limiter = "bounded_mapped" if cfg.grid.geometry in MAPPED_GEOMETRIES else "bounded"
+    limiter = "bounded_mapped" if cfg.grid.spec.mapped else "bounded"
     return (
         f'numerics.limiter = "{cfg.numerics.limiter}" does not keep rho and p positive at strong shocks: rerun with '
         f"--set numerics.limiter={limiter}"

@@ -12,7 +12,6 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .. import io, plots
-from ..geometry import Polar
 
 if TYPE_CHECKING:  # annotation only: Result calls these
     from .result import Result
@@ -124,7 +123,7 @@ def figures(result: Result) -> dict[str, Figure]:
         fields = {"rho": composite(lambda k, d: d.rho), "u": composite(lambda k, d: radial(d, d.u))}
         fields["p"] = composite(lambda k, d: d.p)
         fields["e"] = composite(lambda k, d: d.e)
-        edges = _interfaces(r, masks) if isinstance(geo, Polar) else []  # a disc block: one interface radius
+        edges = _interfaces(r, masks) if geo.block_is_disc else []  # a disc block: one interface radius
         written["profiles.png"] = plots.scatter_radial_figure(
             r,
             fields,
@@ -137,8 +136,7 @@ def figures(result: Result) -> dict[str, Figure]:
         lv_geo = p.levels[k].geometry
         ex = exact_levels[k]
         x, y = d.coords["x"], d.coords["y"]
-        j = 0 if isinstance(lv_geo, Polar) else lv_geo.shape[1] // 2
-        s_cut = np.hypot(x[:, j], y[:, j]) if isinstance(lv_geo, Polar) else x[:, j]
+        j, s_cut, cut_label = lv_geo.map_cut(x, y)
         cut = (s_cut, d.rho[:, j], None if ex is None else ex[0][:, j])
         written["density.png" if k == 0 else f"density_level{k}.png"] = plots.map_figure(
             x,
@@ -146,7 +144,7 @@ def figures(result: Result) -> dict[str, Figure]:
             d.rho,
             title=f"{title}, level {k}" if n_levels > 1 else title,
             cut=cut,
-            cut_label="r (along the first theta column)" if isinstance(lv_geo, Polar) else f"y = {y[0, j]:.4g}",
+            cut_label=cut_label,
         )
     return written
 

@@ -15,7 +15,6 @@ from matplotlib.figure import Figure
 from .. import io
 from ..config import config_to_toml
 from ..driver import Carry, RunTimings, levels_of
-from ..geometry import Polar, Radial
 from ..hierarchy import Levels
 from ..state import State
 from .problem import Problem
@@ -81,14 +80,6 @@ class Result:
         p = self.problem
         geo = p.levels[k].geometry
         s = self.states[k]
-        x = np.asarray(geo.centres(0))
-        if isinstance(geo, Radial):
-            coords = {"r": x[0]}
-        elif isinstance(geo, Polar):
-            theta = np.broadcast_to(np.arctan2(x[1], x[0]) % (2 * np.pi), geo.shape)
-            coords = {"x": x[0], "y": x[1], "r": np.hypot(x[0], x[1]), "theta": theta}
-        else:
-            coords = {"x": x[0]} if geo.ndim == 1 else {"x": x[0], "y": x[1]}
         return io.LevelData(
             geometry=geo.name,
             rho=np.asarray(s.rho),
@@ -97,7 +88,7 @@ class Result:
             u=np.moveaxis(np.asarray(s.velocity()), 0, -1),
             volume=np.asarray(geo.volumes(0)),
             owned=p.owned[k],
-            coords=coords,
+            coords=geo.output_coords(),
             conserved={"rho": np.asarray(s.rho), "mom": np.asarray(s.mom), "ener": np.asarray(s.ener)},
             nodes=geo.output_nodes(),
         )
