@@ -139,9 +139,9 @@ class PhysicsConfig:
 
 
 def _int_words(key: GridKey) -> str:
-    what = "an even integer" if key.multiple_of == 2 else "an integer"
-    if key.multiple_of not in (None, 1, 2):
-        what = f"a multiple of {key.multiple_of}"
+    """What an int `GridKey` must be: "an even integer >= 8" (n_theta)."""
+    m = key.multiple_of
+    what = "an integer" if m in (None, 1) else "an even integer" if m == 2 else f"a multiple of {m}"
     return what + ("" if key.ge is None else f" >= {int(key.ge)}")
 
 

@@ -4,8 +4,10 @@ the HDF5 output read it; a geometry registered from outside the package runs thr
 The checks go over `GEOMETRY_SPECS` and each spec's own `example` grid, so a new geometry needs no edit here.
 """
 
+import ast
 import importlib
 import pkgutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +22,15 @@ from pgamr_jax.runner import make_geometry, run
 
 SPECS = list(GEOMETRY_SPECS.values())
 IDS = [s.name for s in SPECS]
+
+
+def test_geometry_files_import_no_config():
+    """The config reads the geometries, so no geometry file imports the config (the keys are declared as data)."""
+    for path in Path(pgamr_jax.geometry.__file__).parent.glob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert not node.module.lstrip(".").startswith("config"), (path.name, node.module)
+                assert not node.module.startswith("pgamr_jax.config"), (path.name, node.module)
 
 
 def _grid(spec: GeometrySpec, **over) -> GridConfig:
