@@ -52,6 +52,26 @@ def crossing_radius(r_ring: np.ndarray, f_ring: np.ndarray, level: float) -> flo
     return float(r_ring[i] + (f_ring[i] - level) / (f_ring[i] - f_ring[i + 1]) * (r_ring[i + 1] - r_ring[i]))
 
 
+POST_SHOCK_INNER = 0.05
+"""Inner edge of the post-shock window: inside it the wall heating has its own figure (`wall_min`)."""
+
+POST_SHOCK_GAP = 4
+"""Cells between the post-shock window and the reference shock radius: the viscous front (quadratic viscosity,
+c_q = 0.5) is two to three cells wide, and a front placed a cell off (the shock tolerance) must not enter it."""
+
+
+def post_shock_deviation(
+    r_ring: np.ndarray, f_ring: np.ndarray, reference: float, shock_radius: float, h: float
+) -> float:
+    """Worst relative departure of the ring-averaged f from the (uniform) post-shock reference over the rings with
+    POST_SHOCK_INNER < r < shock_radius - POST_SHOCK_GAP h: max |f - reference| / reference. A mean over the
+    plateau hides oscillation behind a shock (its swings cancel); the maximum sees every swing."""
+    window = (r_ring > POST_SHOCK_INNER) & (r_ring < shock_radius - POST_SHOCK_GAP * h)
+    if not np.any(window):
+        return float("nan")
+    return float(np.max(np.abs(f_ring[window] - reference)) / abs(reference))
+
+
 def noh_metrics(
     r: np.ndarray,
     rho: np.ndarray,
@@ -60,13 +80,16 @@ def noh_metrics(
     dr: float,
     plateau_exact: float,
     pre_shock: float,
+    shock_exact: float,
     owned: np.ndarray | None = None,
     rings: bool = True,
 ) -> dict[str, float]:
     """Noh's figures of merit (DESIGN.md section 4): relative L1 over r < 0.8, plateau (mean rho over
-    0.05 < r < 0.15), wall (min rho over r < 0.05), shock radius (ring average crossing the mid density), and
-    the asymmetry: for polar grids (`rings`, axis 1 = theta) max over rings of std / mean; for a square
-    Cartesian grid the departure from symmetry about x = y; 0 in 1D."""
+    0.05 < r < 0.15), wall (min rho over r < 0.05), shock radius (ring average crossing the mid density), the
+    worst post-shock deviation (`post_shock_deviation` of the ring-averaged rho from the plateau, behind the
+    reference shock radius `shock_exact`), and the asymmetry: for polar grids (`rings`, axis 1 =
+    theta) max over rings of std / mean; for a square Cartesian grid the departure from symmetry about x = y;
+    0 in 1D."""
     own = np.ones(rho.shape, bool) if owned is None else owned
     v = np.broadcast_to(volume, rho.shape)
     inner = own & (r < 0.8)
@@ -82,6 +105,7 @@ def noh_metrics(
         "plateau_exact": plateau_exact,
         "wall_min": float(np.min(rho[own & (r < 0.05)])),
         "shock_radius": crossing_radius(r_ring, rho_ring, 0.5 * (plateau_exact + pre_shock)),
+        "post_shock_dev": post_shock_deviation(r_ring, rho_ring, plateau_exact, shock_exact, dr),
         "asymmetry": asym,
     }
 

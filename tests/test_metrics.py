@@ -20,7 +20,7 @@ def _noh(rho, k=2, gamma=5.0 / 3.0, t=0.6):
     exact = noh_solution(R, t, gamma, k=k)[0]
     volume = R ** (k - 1)
     pre = (1.0 + 1.0 / jump.speed) ** (k - 1)
-    return metrics.noh_metrics(R, rho, exact, volume, DR, jump.rho, pre), exact, jump
+    return metrics.noh_metrics(R, rho, exact, volume, DR, jump.rho, pre, jump.speed * t), exact, jump
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
@@ -33,6 +33,7 @@ def test_noh_metrics_of_the_exact_solution(k):
     assert err["plateau"] == pytest.approx(jump.rho, rel=1e-14)
     assert err["wall_min"] == pytest.approx(jump.rho, rel=1e-14)
     assert abs(err["shock_radius"] - 0.2) <= 0.5 * DR
+    assert err["post_shock_dev"] == pytest.approx(0.0, abs=1e-14)
     assert err["asymmetry"] == 0.0
 
 
@@ -76,6 +77,41 @@ def test_noh_plateau_mean_hides_ringing():
     err = _noh(ripple)[0]
     assert err["plateau"] == pytest.approx(16.0, rel=1e-13)
     assert np.max(np.abs(ripple[i] - 16.0)) >= 0.05 * 16.0
+    assert err["post_shock_dev"] == pytest.approx(np.max(np.abs(ripple[i] - 16.0)) / 16.0, rel=1e-12)
+
+
+def test_post_shock_deviation_window():
+    """The worst post-shock deviation is the largest |rho - plateau| / plateau over the rings with
+    0.05 < r < r_s - 4 h: a spike just inside the window counts in full, one inside r = 0.05 (the wall's figure) or
+    within 4 cells of the shock (the viscous front) does not; an oscillation over 0.15 < r < r_s - 4 h scores its
+    largest swing."""
+    exact = noh_solution(R, 0.6, 5.0 / 3.0)[0]
+    last = np.nonzero(R < 0.2 - metrics.POST_SHOCK_GAP * DR)[0][-1]  # the outermost ring of the window
+    first = np.nonzero(R > metrics.POST_SHOCK_INNER)[0][0]
+    for i, counted in ((last, True), (last + 1, False), (first, True), (first - 1, False)):
+        spiked = exact.copy()
+        spiked[i] *= 1.1
+        err = _noh(spiked)[0]
+        assert err["post_shock_dev"] == pytest.approx(0.1 if counted else 0.0, abs=1e-12), i
+    ringing = exact.copy()
+    band = (R > 0.15) & (R < 0.2 - 4 * DR)
+    ringing[band] *= 1.0 + 0.04 * np.sin(np.arange(band.sum()) * 2.0)
+    assert _noh(ringing)[0]["post_shock_dev"] == pytest.approx(np.max(np.abs(ringing[band] / 16.0 - 1.0)), rel=1e-12)
+
+
+def test_post_shock_deviation_of_ring_averages():
+    """On a polar grid the figure takes the ring averages: an angular mode of zero ring mean leaves it at 0, a ring
+    raised by 2 % on every angle gives 0.02."""
+    theta = (np.arange(32) + 0.5) * 2 * np.pi / 32
+    r = np.broadcast_to(R[:, None], (R.size, 32))
+    plateau = np.full(r.shape, 16.0)
+    mode = plateau * (1.0 + 0.1 * np.cos(2 * theta))[None, :]
+    r_ring, ring = metrics.ring_average(r, mode, DR)
+    assert metrics.post_shock_deviation(r_ring, ring, 16.0, 0.2, DR) == pytest.approx(0.0, abs=1e-14)
+    raised = plateau.copy()
+    raised[40] *= 1.02  # r = 0.10125
+    r_ring, ring = metrics.ring_average(r, raised, DR)
+    assert metrics.post_shock_deviation(r_ring, ring, 16.0, 0.2, DR) == pytest.approx(0.02, rel=1e-12)
 
 
 def test_blast_metrics_of_the_exact_sedov_solution():

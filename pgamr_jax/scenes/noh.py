@@ -74,8 +74,9 @@ class Noh(AbstractScene):
         return rho, ur[None] * out, p
 
     def errors(self, result) -> dict[str, float]:
-        """Noh's metrics (`metrics.noh_metrics`: relative L1, plateau, wall, shock radius) over the composite
-        solution, and on 2D grids the largest ring asymmetry of any level."""
+        """Noh's metrics (`metrics.noh_metrics`: relative L1, plateau, wall, shock radius, the worst post-shock
+        deviation behind the reference shock radius) over the composite solution, and on 2D grids the largest ring
+        asymmetry of any level."""
         levels = result.problem.levels
         exact = [result.exact(k) for k in range(len(levels))]
         jump = noh_jump(result.problem.cfg.physics.gamma, self.rho0, self.u0, self.p0, self.k)
@@ -90,6 +91,7 @@ class Noh(AbstractScene):
             h,
             jump.rho,
             pre,
+            jump.speed * result.time,
             rings=False,
         )
         if finest.ndim == 2:  # symmetry of each level's whole grid
