@@ -141,9 +141,10 @@ def test_translating_state_stays_uniform_on_polar2d(remesher):
 
 def test_noh_radial_preset():
     """noh_radial (k = 2, dr = 1/400, dt = 5e-4, t = 0.6) against the cold exact solution, at the figures of
-    benchmarks/results/noh_presets-volume-defect-2026-12-17.json with margins: relative L1 over r < 0.8 <= 0.0040
-    (0.00353 there; without the heat flux 0.00697), plateau within 1 % of 16 (15.86), wall minimum >= 15.3 (15.65;
-    without the heat flux 9.49), shock within 0.002 of 0.2, under one cell (0.2006)."""
+    benchmarks/results/noh_ringing-2026-12-21.json with margins: relative L1 over r < 0.8 <= 0.0040 (0.00311 there;
+    without the heat flux 0.00697), plateau within 1 % of 16 (15.87), wall minimum >= 15.3 (15.66; without the heat
+    flux 9.49), shock within 0.002 of 0.2, under one cell (0.2004), and the ring-averaged density within 2.5 % of 16
+    over 0.05 < r < r_s - 4 dr (worst 1.75 %; 5.51 % with the library's c_4 = 0.1)."""
     result = run(load_config("noh_radial"))
     assert result.failure is None and result.time == 0.6
     err = result.errors()
@@ -151,13 +152,16 @@ def test_noh_radial_preset():
     assert abs(err["plateau"] - 16.0) <= 0.01 * 16.0
     assert err["wall_min"] >= 15.3
     assert abs(err["shock_radius"] - 0.2) <= 0.002
+    assert err["post_shock_dev"] <= 0.025
 
 
 def test_noh_paper_default_run():
     """The default run (`pgamr run`: noh_paper, two levels, p0 = 1e-3) against its reference state (plateau 15.78,
-    shock 0.2019 at t = 0.6), at the figures of noh_presets-volume-defect-2026-12-17.json with margins: relative L1
-    <= 0.0045 (0.00395 there), plateau within 2 % of 15.78 (15.61), wall minimum >= 15.2 (15.43), shock within
-    0.002 of 0.2019 (0.2025), angular symmetry to 1e-10."""
+    shock 0.2019 at t = 0.6), at the figures of noh_ringing-2026-12-21.json with margins: relative L1 <= 0.0045
+    (0.00372 there), plateau within 2 % of 15.78 (15.62), wall minimum >= 15.2 (15.45), shock within 0.002 of
+    0.2019 (0.2023), angular symmetry to 1e-10, and no ringing behind the shock: the ring-averaged density within
+    3 % of the plateau over 0.05 < r < r_s - 4 dr = 0.192 (worst 2.60 %; 4.74 % with the library's c_4 = 0.1, which
+    rang between 15.03 and 16.41 there)."""
     result = run(load_config("noh_paper"))
     assert result.failure is None and result.time == pytest.approx(0.6, abs=1e-12)
     err = result.errors()
@@ -167,6 +171,7 @@ def test_noh_paper_default_run():
     assert err["wall_min"] >= 15.2
     assert abs(err["shock_radius"] - 0.2019) <= 0.002
     assert err["asymmetry"] <= 1e-10
+    assert err["post_shock_dev"] <= 0.03
 
 
 def test_polar_geometry_builds_from_config():
@@ -178,10 +183,11 @@ def test_polar_geometry_builds_from_config():
 
 def test_noh_polar_coarse_keeps_angular_symmetry_and_is_the_radial_run():
     """noh_polar at dr = 1/100 (dt = 2e-3, t = 0.6): angular symmetry to 1e-10 (measured 2.6e-13) with the pole
-    filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0137, 0.2022); and its ring average
+    filter; relative L1 <= 0.02 and the shock within 0.005 of 0.2 (measured 0.0129, 0.2016); and its ring average
     equals noh_radial (k = 2) at the same dr: max relative density difference over r > 0.05 at most 1e-10
-    (measured 2.1e-13; the bar set for it is 1 %). The full dr = 1/400 presets (measured: relative L1 0.00353, plateau
-    15.86, shock 0.2006, wall minimum 15.65, asymmetry 7.9e-12) are a benchmark (`bench/studies/noh_presets.py`)."""
+    (measured 3.7e-13; the bar set for it is 1 %). The full dr = 1/400 presets (noh_ringing-2026-12-21.json: relative
+    L1 0.00311, plateau 15.87, shock 0.2004, wall minimum 15.66, worst post-shock deviation 1.75 %, asymmetry
+    6.9e-12) are a benchmark (`bench/studies/noh_presets.py`, `bench/studies/noh_ringing.py`)."""
     over = ["grid.n=[100]", "time.dt=0.002"]
     result = run(load_config("noh_polar", over))
     assert result.failure is None
@@ -228,8 +234,9 @@ def test_polar_operators_on_fields_of_r_are_the_radial_operators():
 
 
 def test_noh_cartesian_coarse_is_symmetric_about_the_diagonal():
-    """noh_cartesian on 50^2 (dt = 2e-3): symmetric about x = y to 1e-10 (measured 5.7e-14); relative L1 below
-    0.05 (measured 0.040; the 200^2 preset measured 0.0089 with plateau 15.61 and diagonal asymmetry 3.6e-11)."""
+    """noh_cartesian on 50^2 (dt = 2e-3): symmetric about x = y to 1e-10 (measured 6.3e-14); relative L1 below
+    0.05 (measured 0.039; the 200^2 preset, noh_ringing-2026-12-21.json: 0.0083 with plateau 15.62 and diagonal
+    asymmetry 5.6e-11)."""
     result = run(load_config("noh_cartesian", ["grid.n=[50, 50]", "time.dt=0.002"]))
     assert result.failure is None
     err = result.errors()
@@ -264,22 +271,27 @@ def test_polar_fold_through_the_origin_conserves_mass():
 
 
 def test_noh_spherical_preset():
-    """Spherical Noh (k = 3, dr = 1/400, t = 0.6) at the figures of noh_presets-volume-defect-2026-12-17.json with
-    margins: relative L1 <= 0.0020 (0.00162 there), plateau within 3 % of 64 (62.67), wall minimum >= 57 (59.7),
-    shock within 0.002 of 0.2 (0.2010)."""
+    """Spherical Noh (k = 3, dr = 1/400, t = 0.6) at the figures of noh_ringing-2026-12-21.json with margins:
+    relative L1 <= 0.0020 (0.00140 there), plateau within 3 % of 64 (62.73), wall minimum >= 57 (59.8), shock within
+    0.002 of 0.2 (0.2008), the ring-averaged density within 4 % of 64 over 0.05 < r < r_s - 4 dr (worst 3.19 %, the
+    plateau's own 2 % deficit included; 7.42 % with the library's c_4 = 0.1)."""
     err = run(load_config("noh_spherical")).errors()
     assert err["rel_l1_rho"] <= 0.0020
     assert abs(err["plateau"] - 64.0) <= 0.03 * 64.0 and err["wall_min"] >= 57.0
     assert abs(err["shock_radius"] - 0.2) <= 0.002
+    assert err["post_shock_dev"] <= 0.04
 
 
 def test_noh_planar_preset():
     """Planar Noh (k = 1, wall at r = 0, dt = 5e-4 with the particle repair; it needed 1e-4 before): plateau
-    within 1 % of 4 and no wall heating left with the scanned heat flux (measured plateau 4.000, wall minimum
-    4.003, shock 0.1995, relative L1 0.0049; at dt = 1e-4: 4.000, 4.003, 0.1995, 0.0050)."""
+    within 1 % of 4 and no wall heating left with the scanned heat flux, and the density within 4 % of 4 over
+    0.05 < r < r_s - 4 dr (noh_ringing-2026-12-21.json: plateau 4.000, wall minimum 4.004, shock 0.1992, relative L1
+    0.00385, worst post-shock deviation 3.13 %; with the library's c_4 = 0.1: 4.000, 4.003, 0.1994, 0.00433,
+    5.30 %)."""
     err = run(load_config("noh_planar")).errors()
     assert abs(err["plateau"] - 4.0) <= 0.04 and err["wall_min"] >= 3.9
     assert abs(err["shock_radius"] - 0.2) <= 0.005 and err["rel_l1_rho"] <= 0.01
+    assert err["post_shock_dev"] <= 0.04
 
 
 def test_polar_mass_change_is_the_mass_that_entered_through_the_outer_boundary():
