@@ -1,7 +1,12 @@
 """Gradient-based calibration of the viscosity and heat-flux coefficients through whole runs.
 
-The objective is a weighted sum of run losses (`gradients.RunLoss`: the density L1 of a run against its exact
-solution), all sharing the calibrated coefficients. The optimiser (optax) works on unconstrained variables z:
+The objective is a weighted sum of run losses (`gradients.RunLoss`: the density L1 of a run against a fixed
+target), all sharing the calibrated coefficients. The target is the exact solution at t_end, or, for a scene
+without one (``loss = "reference"``), a reference run of the same code, typically on a finer grid: it is run once
+by the production loop (not differentiated), its density is averaged onto each level's cells (the fine cells
+inside a coarse cell, weighted by their volumes: exact and mass-conserving when the grids nest, so the spacing
+ratio must be an integer and the domain, geometry and t_end the same), and the loss is the volume-weighted L1 of
+density against that average (`reference_target`). The optimiser (optax) works on unconstrained variables z:
 a coefficient is softplus(z) (gamma: 1 + softplus(z)), smooth and positive, so no step can make it negative.
 Softplus never reaches 0, so a start at 0 (the textbook g1 = g2 = 0) begins at `floor` instead. Each iteration
 is one compiled value-and-gradient of the whole objective; an iteration whose runs fail (the guard fired) is
@@ -20,8 +25,11 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .config import CalibrateConfig, Config, ConfigError, load_config
+from .config import CalibrateConfig, Config, ConfigError, config_to_toml, load_config, load_config_text
+from .config.calibrate import ReferenceRun
 from .driver import levels_of
+from .geometry import Cartesian, Polar, Radial
+from .geometry.base import AbstractGeometry
 from .gradients import DensityL1, PrimitiveInitial, RunLoss
 from .physics import Params
 from .precision_check import warn_if_unresolved
@@ -49,17 +57,115 @@ def with_values(params: Params, values: dict) -> Params:
     return eqx.tree_at(lambda p: [getattr(p, n) for n in names], params, [values[n] for n in names])
 
 
-def density_metric(problem: Problem, kind: str = "l1_rho") -> DensityL1:
+def _logical_axes(geo: AbstractGeometry) -> tuple[tuple[float, float, int], ...]:
+    """(lo, hi, cells) of each logical axis."""
+    if isinstance(geo, Cartesian):
+        return tuple(zip(geo.lo, geo.hi, geo.n, strict=True))
+    if isinstance(geo, Radial):
+        return ((0.0, geo.r_max, geo.n),)
+    if isinstance(geo, Polar):
+        return ((0.0, geo.r_max, geo.n_r), (0.0, 2.0 * math.pi, geo.n_theta))
+    raise ConfigError(f"calibrate.reference: geometry {geo.name} has no averaging onto a coarser grid")
+
+
+def _whole(x: float, what: str) -> int:
+    k = round(x)
+    if k < 0 or not math.isclose(x, k, rel_tol=1e-9, abs_tol=1e-9):
+        raise ConfigError(f"calibrate.reference: {what} is {x:.6g}, not a whole number")
+    return int(k)
+
+
+def conservative_average(rho: np.ndarray, fine: AbstractGeometry, coarse: AbstractGeometry, *, domain: bool = True):
+    """Density of the `fine` grid averaged onto the cells of `coarse`: per coarse cell, sum V rho / sum V over the
+    fine cells inside it (V the physical volumes). The grids must nest: same geometry, an integer ratio of
+    spacings on every axis, and (`domain`) the same domain, else only coarse cell faces on fine ones. Raises a
+    one-line ConfigError naming what does not match."""
+    if type(fine) is not type(coarse) or fine.name != coarse.name or getattr(fine, "k", 0) != getattr(coarse, "k", 0):
+        name = coarse.name + (f" k = {coarse.k}" if isinstance(coarse, Radial) else "")
+        ref = fine.name + (f" k = {fine.k}" if isinstance(fine, Radial) else "")
+        raise ConfigError(f"calibrate.reference: geometry {ref} differs from the run's {name}")
+    mass = np.asarray(fine.volumes(0)) * np.asarray(rho)
+    vol = np.broadcast_to(np.asarray(fine.volumes(0)), mass.shape)
+    for axis, ((lo, hi, n), (flo, fhi, fn)) in enumerate(zip(_logical_axes(coarse), _logical_axes(fine), strict=True)):
+        if domain and not (math.isclose(lo, flo, abs_tol=1e-12) and math.isclose(hi, fhi, abs_tol=1e-12)):
+            raise ConfigError(
+                f"calibrate.reference: domain [{flo:.6g}, {fhi:.6g}] on axis {axis} differs from the run's "
+                f"[{lo:.6g}, {hi:.6g}]"
+            )
+        h = (fhi - flo) / fn
+        ratio = _whole((hi - lo) / n / h, f"the ratio of cell sizes on axis {axis} ({fn} reference cells)")
+        start = _whole((lo - flo) / h, f"the offset of the run's grid on axis {axis}, in reference cells,")
+        if ratio < 1 or start + n * ratio > fn:
+            raise ConfigError(f"calibrate.reference: the run's grid on axis {axis} is not inside the reference's")
+        mass, vol = (_pool(a, axis, start, n, ratio) for a in (mass, vol))
+    return mass / vol
+
+
+def _pool(a: np.ndarray, axis: int, start: int, n: int, ratio: int) -> np.ndarray:
+    """Sums of `ratio` consecutive entries along `axis`, n of them from `start`."""
+    a = np.take(a, np.arange(start, start + n * ratio), axis=axis)
+    return a.reshape(a.shape[:axis] + (n, ratio) + a.shape[axis + 1 :]).sum(axis=axis + 1)
+
+
+def reference_config(run_cfg: Config, ref: ReferenceRun, where: str = "calibrate.") -> Config:
+    """The config of a run's reference: `ref.config` (default: the run's own resolved config) with `ref.set`."""
+    try:
+        if ref.config is None:
+            other = load_config_text(config_to_toml(run_cfg), ref.set, source=f"{run_cfg.source} (reference)")
+        else:
+            other = load_config(ref.config, ref.set)
+    except ConfigError as err:
+        raise ConfigError(f"{where}reference: {err}") from None
+    if other.refinement is not None:
+        raise ConfigError(f"{where}reference: must be a single-level run (it has a [refinement] table)")
+    if other.precision.x64 != run_cfg.precision.x64:
+        raise ConfigError(f"{where}reference: precision.x64 must match the run's ({run_cfg.precision.x64})")
+    if other.scene.name != run_cfg.scene.name:
+        raise ConfigError(f"{where}reference: scene '{other.scene.name}' differs from the run's '{run_cfg.scene.name}'")
+    if not math.isclose(other.time.t_end, run_cfg.time.t_end, rel_tol=1e-12):
+        raise ConfigError(
+            f"{where}reference: time.t_end = {other.time.t_end:.6g} differs from the run's {run_cfg.time.t_end:.6g}"
+        )
+    return other
+
+
+def reference_target(problem: Problem, ref_cfg: Config, where: str = "calibrate.") -> list[np.ndarray]:
+    """The reference run's final density averaged onto each level of `problem` (`conservative_average`): the
+    coarse level must cover the reference's domain, finer levels must nest in it. The reference is run once by the
+    production loop; a reference that fails is a one-line ConfigError."""
+    from .runner import run
+
+    ref_geometry = build(ref_cfg).geometry
+    try:  # the grids are checked before the run
+        for k, level in enumerate(problem.levels):
+            conservative_average(np.zeros(ref_geometry.shape), ref_geometry, level.geometry, domain=k == 0)
+    except ConfigError as err:
+        raise ConfigError(where + str(err).removeprefix("calibrate.")) from None
+    result = run(ref_cfg)
+    if result.failure is not None:
+        raise ConfigError(f"{where}reference: the reference run failed: {result.failure}")
+    rho = np.asarray(result.states[0].rho)
+    return [
+        conservative_average(rho, ref_geometry, level.geometry, domain=k == 0) for k, level in enumerate(problem.levels)
+    ]
+
+
+def density_metric(problem: Problem, kind: str = "l1_rho", target: list[np.ndarray] | None = None) -> DensityL1:
     """The differentiable twin of the reported metric, over the composite solution (every level's owned cells):
     `metrics.l1` of density (kind "l1_rho") or Noh's relative L1 over r < 0.8 ("rel_l1_rho"), against the exact
-    solution at t_end."""
+    solution at t_end; kind "reference": the L1 of density against `target` (per level, from `reference_target`)."""
     t, gamma = problem.time.t_end, problem.cfg.physics.gamma
-    exact = [problem.scene.exact(level.geometry, t, gamma) for level in problem.levels]
+    if kind == "reference":
+        if target is None:
+            raise ConfigError("calibrate.reference: loss = 'reference' needs the reference run's density")
+        exact = [(np.asarray(x),) for x in target]
+    else:
+        exact = [problem.scene.exact(level.geometry, t, gamma) for level in problem.levels]
     if exact[0] is None:
         raise ConfigError(f"scene.name: '{problem.cfg.scene.name}' has no exact solution to calibrate against")
     if kind == "rel_l1_rho" and not isinstance(problem.scene, Noh):
         raise ConfigError("calibrate.loss: 'rel_l1_rho' is Noh's metric, the scene is " + problem.cfg.scene.name)
-    if kind not in ("l1_rho", "rel_l1_rho"):
+    if kind not in ("l1_rho", "rel_l1_rho", "reference"):
         raise ConfigError(f"calibrate.loss: unknown loss {kind!r}")
     weights, norm = [], 0.0
     for level, own, ex in zip(problem.levels, problem.owned, exact, strict=True):
@@ -77,12 +183,15 @@ def density_metric(problem: Problem, kind: str = "l1_rho") -> DensityL1:
     )
 
 
-def problem_loss(problem: Problem, kind: str = "l1_rho", segment: int | None = None) -> RunLoss:
-    """loss(params) -> (scalar, carry) for a built fixed-dt problem."""
+def problem_loss(
+    problem: Problem, kind: str = "l1_rho", segment: int | None = None, target: list[np.ndarray] | None = None
+) -> RunLoss:
+    """loss(params) -> (scalar, carry) for a built fixed-dt problem; `target` is the reference density of kind
+    "reference" (`reference_target`)."""
     if problem.time.dt is None:
         raise ConfigError("time.cfl: a differentiable run needs a fixed time.dt (the step count must be static)")
     initial = PrimitiveInitial.of(problem.initial, problem.params)
-    return RunLoss(problem.solver, initial, density_metric(problem, kind), problem.time, segment)
+    return RunLoss(problem.solver, initial, density_metric(problem, kind, target), problem.time, segment)
 
 
 class Term(eqx.Module):
@@ -121,7 +230,7 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
     cal: CalibrateConfig = cfg.calibrate
     if cal is None:
         raise ConfigError("calibrate: missing (a calibration config is a run config with a [calibrate] table)")
-    runs = [(_checked_run(cfg, ""), cal.weight)]
+    runs = [(_checked_run(cfg, ""), cal.weight, cal.loss, cal.reference, "calibrate.")]  # ..., where its reference is
     for i, also in enumerate(cal.also):
         where = f"calibrate.also[{i}]: "
         try:
@@ -130,15 +239,20 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
             raise ConfigError(f"{where}{err}") from None
         if other.precision.x64 != cfg.precision.x64:
             raise ConfigError(f"{where}precision.x64: must match the calibration config's ({cfg.precision.x64})")
-        runs.append((_checked_run(other, where), also.weight))
+        runs.append(
+            (_checked_run(other, where), also.weight, also.loss or cal.loss, also.reference, f"calibrate.also[{i}].")
+        )
     start = {n: float(cfg.physics.gamma if n == "gamma" else getattr(cfg.viscosity, n)) for n in cal.params}
     segment = cal.segment or None
     problems, terms = [], []
-    for run_cfg, weight in runs:
+    for run_cfg, weight, loss, reference, where in runs:
         problem = build(run_cfg)
         warn_if_unresolved(levels_of(problem.initial))  # float32 and cold gas: the gradients would be noise
+        target = None
+        if loss == "reference":
+            target = reference_target(problem, reference_config(run_cfg, reference, where), where)
         problems.append(problem)
-        terms.append(Term(problem_loss(problem, cal.loss, segment), problem.params, weight))
+        terms.append(Term(problem_loss(problem, loss, segment, target), problem.params, weight))
     return Objective(tuple(terms), cal.params), start, problems
 
 

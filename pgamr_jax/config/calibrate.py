@@ -12,11 +12,19 @@ Keys (defaults)::
     iterations    = 40          optimiser steps (each one value-and-gradient of the whole loss)
     learning_rate = 0.05        of the optimiser, on the unconstrained variables (see `calibrate.py`)
     optimizer     = "adam"      "adam" or "sgd" (optax)
-    loss          = "l1_rho"    "l1_rho" (volume-weighted L1 of density) or "rel_l1_rho" (Noh's, r < 0.8)
+    loss          = "l1_rho"    "l1_rho" (volume-weighted L1 of density) or "rel_l1_rho" (Noh's, r < 0.8) against
+                                the exact solution; "reference": L1 of density against a reference run
+    reference     = (none)      the reference run of loss = "reference": {config = "NAME or PATH", set = [...]};
+                                without config, this run's own resolved config with the ``set`` overrides
     weight        = 1.0         weight of this config's run in the loss
     floor         = 1e-3        smallest start value of a coefficient (softplus cannot reach 0)
     segment       = 0           checkpoint segment length of the time loop; 0: every step
-    also          = []          further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"]}]
+    also          = []          further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"],
+                                loss = (this table's), reference = {...}}]
+
+A reference is typically the same run on a finer grid (``reference = {set = ["grid.n=[400]"]}``): it is run once,
+averaged onto the calibrated run's cells, and the loss is the L1 of density against that average
+(`calibrate.reference_target`).
 """
 
 from __future__ import annotations
@@ -30,31 +38,70 @@ from .checks import ConfigError, as_str, as_table, choice, err, integer, join, n
 FREE_PARAMS: tuple[str, ...] = ("c_q", "c_l", "g1", "g2", "c_4", "gamma")
 """Coefficients that can be calibrated (the fields of `physics.Params`)."""
 
-LOSSES: tuple[str, ...] = ("l1_rho", "rel_l1_rho")
+LOSSES: tuple[str, ...] = ("l1_rho", "rel_l1_rho", "reference")
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd")
 
 
 @dataclass(frozen=True)
+class ReferenceRun:
+    """The run a ``loss = "reference"`` compares with: a config (None: the calibrated run's own) and overrides."""
+
+    config: str | None = None
+    set: tuple[str, ...] = ()
+
+    @staticmethod
+    def parse(path: str, value: Any) -> ReferenceRun:
+        table = as_table(path, value)
+        no_unknown(table, path, ["config", "set"])
+        config = table.get("config")
+        return ReferenceRun(
+            None if config is None else as_str(join(path, "config"), config),
+            _sets(join(path, "set"), table.get("set", [])),
+        )
+
+
+def _sets(path: str, sets: Any) -> tuple[str, ...]:
+    if not isinstance(sets, (list, tuple)):
+        raise err(path, f"expected a list of KEY=VALUE strings, got {sets!r}")
+    return tuple(as_str(f"{path}[{i}]", s) for i, s in enumerate(sets))
+
+
+def _reference(path: str, loss: str, value: Any) -> ReferenceRun | None:
+    """The reference of a run whose loss is `loss`: required for "reference", refused otherwise."""
+    if value is None:
+        if loss == "reference":
+            raise err(path, "missing: loss = 'reference' needs a reference run, e.g. {set = ['grid.n=[400]']}")
+        return None
+    if loss != "reference":
+        raise err(path, f"given, but the loss is {loss!r} (a reference run is for loss = 'reference')")
+    return ReferenceRun.parse(path, value)
+
+
+@dataclass(frozen=True)
 class AlsoRun:
-    """A further run in the loss: a config (preset name or path), its weight, and ``--set`` overrides."""
+    """A further run in the loss: a config (preset name or path), its weight, ``--set`` overrides, and its own
+    loss (None: the table's) with its reference run."""
 
     config: str
     weight: float = 1.0
     set: tuple[str, ...] = ()
+    loss: str | None = None
+    reference: ReferenceRun | None = None
 
     @staticmethod
-    def parse(path: str, value: Any) -> AlsoRun:
+    def parse(path: str, value: Any, default_loss: str = "l1_rho") -> AlsoRun:
         table = as_table(path, value)
-        no_unknown(table, path, ["config", "weight", "set"])
+        no_unknown(table, path, ["config", "weight", "set", "loss", "reference"])
         if "config" not in table:
             raise err(join(path, "config"), "missing")
-        sets = table.get("set", [])
-        if not isinstance(sets, (list, tuple)):
-            raise err(join(path, "set"), f"expected a list of KEY=VALUE strings, got {sets!r}")
+        loss = table.get("loss")
+        loss = None if loss is None else choice(LOSSES)(join(path, "loss"), loss)
         return AlsoRun(
             as_str(join(path, "config"), table["config"]),
             real(gt=0)(join(path, "weight"), table.get("weight", 1.0)),
-            tuple(as_str(f"{join(path, 'set')}[{i}]", s) for i, s in enumerate(sets)),
+            _sets(join(path, "set"), table.get("set", [])),
+            loss,
+            _reference(join(path, "reference"), loss or default_loss, table.get("reference")),
         )
 
 
@@ -71,7 +118,11 @@ class CalibrateConfig:
     optimizer: str = "adam"
     """adam or sgd (optax)"""
     loss: str = "l1_rho"
-    """l1_rho (volume-weighted L1 of density) or rel_l1_rho (Noh's, r < 0.8)"""
+    """l1_rho (volume-weighted L1 of density) or rel_l1_rho (Noh's, r < 0.8) against the exact solution, or
+    reference (L1 of density against the reference run, averaged onto this run's cells)"""
+    reference: ReferenceRun | None = None
+    """the reference run of loss = reference: {config = "NAME or PATH" (default: this run's own config),
+    set = ["KEY=VALUE"]}"""
     weight: float = 1.0
     """weight of this config's run in the loss, > 0"""
     floor: float = 1e-3
@@ -79,7 +130,8 @@ class CalibrateConfig:
     segment: int = 0
     """checkpoint segment length of the time loop; 0: every step"""
     also: tuple[AlsoRun, ...] = ()
-    """further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"]}]"""
+    """further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"], loss, reference}] (loss: this
+    table's unless given)"""
 
     @staticmethod
     def parse(value: Mapping[str, Any]) -> CalibrateConfig:
@@ -90,6 +142,7 @@ class CalibrateConfig:
             "learning_rate",
             "optimizer",
             "loss",
+            "reference",
             "weight",
             "floor",
             "segment",
@@ -106,17 +159,19 @@ class CalibrateConfig:
         also = table.get("also", [])
         if not isinstance(also, (list, tuple)):
             raise err("calibrate.also", f"expected a list of tables, got {also!r}")
+        loss = choice(LOSSES)("calibrate.loss", table.get("loss", d.loss))
         return CalibrateConfig(
             params=checked,
             iterations=integer(ge=1)("calibrate.iterations", table.get("iterations", d.iterations)),
             learning_rate=real(gt=0)("calibrate.learning_rate", table.get("learning_rate", d.learning_rate)),
             optimizer=choice(OPTIMIZERS)("calibrate.optimizer", table.get("optimizer", d.optimizer)),
-            loss=choice(LOSSES)("calibrate.loss", table.get("loss", d.loss)),
+            loss=loss,
+            reference=_reference("calibrate.reference", loss, table.get("reference")),
             weight=real(gt=0)("calibrate.weight", table.get("weight", d.weight)),
             floor=real(gt=0)("calibrate.floor", table.get("floor", d.floor)),
             segment=integer(ge=0)("calibrate.segment", table.get("segment", d.segment)),
-            also=tuple(AlsoRun.parse(f"calibrate.also[{i}]", a) for i, a in enumerate(also)),
+            also=tuple(AlsoRun.parse(f"calibrate.also[{i}]", a, loss) for i, a in enumerate(also)),
         )
 
 
-__all__ = ["FREE_PARAMS", "LOSSES", "OPTIMIZERS", "AlsoRun", "CalibrateConfig", "ConfigError"]
+__all__ = ["FREE_PARAMS", "LOSSES", "OPTIMIZERS", "AlsoRun", "CalibrateConfig", "ConfigError", "ReferenceRun"]

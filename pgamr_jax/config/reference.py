@@ -30,6 +30,7 @@ _TYPES = {
     "tuple[float, ...]": "array of float",
     "tuple[str, ...]": "array of string",
     "tuple[AlsoRun, ...]": "array of tables",
+    "ReferenceRun": "inline table",
 }
 
 _CHOICES = {
