@@ -126,3 +126,17 @@ def test_bad_calibration_input_is_one_line_exit_2(argv, key, tmp_path):
     rc, stdout, stderr = run_main([*argv, "--out", str(tmp_path / "o"), "--quiet"])
     assert rc == 2
     assert len(stderr.strip().splitlines()) == 1 and key in stderr, stderr
+
+
+def test_the_paper_two_level_config_builds_a_relative_l1_over_both_levels():
+    """calibrate_noh_paper: noh_paper's two levels and fixed dt, cold gas, Noh's relative L1 of density over the
+    composite solution (r < 0.8). Its weights are V / rho_exact / sum V, so sum w rho_exact = 1 over both levels."""
+    objective, start, (problem,) = build_objective(load_config("calibrate_noh_paper"))
+    paper = load_config("noh_paper")
+    assert problem.cfg.refinement == paper.refinement and problem.cfg.numerics == paper.numerics
+    assert problem.cfg.time.dt == paper.time.dt and problem.cfg.grid == paper.grid
+    assert start == {n: getattr(paper.viscosity, n) for n in ("c_q", "c_l", "g1", "g2")}
+    metric = objective.terms[0].loss.metric
+    assert len(metric.weights) == 2
+    total = sum(float(jnp.sum(w * t)) for w, t in zip(metric.weights, metric.targets, strict=True))
+    assert total == pytest.approx(1.0, rel=1e-12)
