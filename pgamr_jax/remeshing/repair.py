@@ -9,25 +9,24 @@ through the stage remesh. In cold gas (Noh) the internal energy is the small dif
 any O(dt^2) error in the kinetic energy makes it negative.
 
 A particle p is repaired where eps_p = m E - |m u|^2 / 2m falls below FLOOR times its value at the start of the
-step. The repair is a sequence of passes over the faces of the index grid, even faces then odd faces per axis, so
-that a particle meets one partner (the particle of an adjacent cell) at a time; in each pass and each pair (L, R),
-two conservative exchanges that are the identity (bit for bit) where neither partner is below its floor:
+step, in two conservative steps; both are the identity (bit for bit) where no particle is below its floor:
 
-1. An inelastic collision. The momentum delta = theta mu (u_L - u_R) (mu = m_L m_R / (m_L + m_R),
-   theta in [0, 1]) goes from L to R, with the energy delta . u_c (u_c the pair's mass-weighted velocity).
-   Momentum and energy are conserved, the pair's relative velocity shrinks by (1 - theta), and each partner gains
-   the heat theta (1 - theta / 2) |mu (u_L - u_R)|^2 / m >= 0: the kinetic energy of its motion relative to u_c,
-   as in an inelastic collision. It is Galilean invariant and lowers no particle's internal energy. theta is the
-   smallest value that lifts the poorer partner back to its floor (at most 1: full stop relative to the partner).
-   This is an artificial viscosity between neighbours that acts only where the update overshot; it removes the
-   spurious velocity (LeBlanc's light particle) rather than feeding it.
-2. A donation: a partner still below its floor receives internal energy from the other, which gives at most
-   DONOR_SHARE of its own margin above its floor. Total energy is conserved and the donor stays above its floor.
-
-Both act within the pair, so a pass reads one cell per axis and the whole repair (two passes per axis) two: its
-reach is bounded by construction, which keeps the fine block's zone 2 (`LevelSolver.step_radius`) narrow. In 2D
-the result is the mean of the x-first and the y-first orders (symmetric about the diagonal; the mean of
-admissible states is admissible, by the concavity of eps).
+1. Inelastic collisions with its index neighbours (the particles of the adjacent cells). Across one pair (L, R)
+   the momentum delta = theta mu (u_L - u_R) (mu = m_L m_R / (m_L + m_R), theta in [0, 1]) goes from L to R,
+   with the energy delta . u_c (u_c the pair's mass-weighted velocity). Momentum and energy are conserved, the
+   pair's relative velocity shrinks by (1 - theta), and each partner gains the heat theta (1 - theta / 2)
+   |mu (u_L - u_R)|^2 / m >= 0: the kinetic energy of its motion relative to u_c, as in an inelastic
+   collision. It is Galilean invariant and lowers no particle's internal energy. theta is the smallest value that
+   lifts the poorer partner back to its floor (at most 1: full stop relative to the partner). This is an
+   artificial viscosity between neighbours that acts only where the update overshot; it removes the spurious
+   velocity (LeBlanc's light particle) rather than feeding it. Pairs are taken in passes, even then odd faces
+   per axis, so a particle meets one partner at a time and the heat formula is exact; in 2D the result is the
+   mean of the x-first and the y-first orders (symmetric about the diagonal; the mean of admissible states is
+   admissible, by the concavity of eps).
+2. Donation: a particle still below its floor receives internal energy from the particles within DONOR_RADIUS
+   cells (the remeshing kernel's radius: the stage remesh and interpolation spread a deficit that far),
+   each giving at most DONOR_SHARE of its own margin above its floor, shared in proportion to the margins. Total
+   energy is conserved (every transfer is pairwise) and no donor falls below its floor.
 
 Mass is untouched. A particle whose neighbourhood cannot cover its deficit stays below the floor, and the guard
 reports it if the remeshed state is unphysical. The repair runs under `lax.cond` only when some particle is below
@@ -47,17 +46,18 @@ from .plain import shift
 FLOOR = 0.01
 """A particle keeps at least this fraction of its internal energy at the start of the step (as positive.EPS)."""
 
-PASSES_PER_AXIS = 2
-"""The even-face pass and the odd-face pass."""
+DONOR_RADIUS = 2
+"""Donation reaches the particles within this many cells (per axis): the M'4 radius."""
 
 DONOR_SHARE = 0.5
 """A donor gives at most this fraction of its internal energy above its own floor."""
 
-REPAIR_RADIUS = PASSES_PER_AXIS
-"""Dependence radius of the whole repair (cells per axis): each pass reads the partner across one face."""
+COLLISION_RADIUS = 2
+"""Cells (per axis) that one repaired particle's collisions read: a pass over the even faces, then the odd ones."""
 
-DONOR_RADIUS = PASSES_PER_AXIS
-"""Donation reaches the particles within this many cells (per axis): as far as a deficit can be paid from."""
+REPAIR_RADIUS = COLLISION_RADIUS + 3 * DONOR_RADIUS
+"""Dependence radius of the whole repair (cells per axis). Donation reads three nested neighbourhoods: the spare
+energy offered to a particle, the share each donor is asked for, and the scaled spares it receives."""
 
 
 def internal_energy(mass: Array, mom: Array, ener: Array, unrolled: bool = False) -> Array:
@@ -76,7 +76,7 @@ def _offset(axis: int, ndim: int, k: int) -> tuple[int, ...]:
 
 
 def _collide(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, parity: int) -> tuple[Array, Array]:
-    """The collisions of one pass: across the faces (i, i + 1) of `axis` with i = parity (mod 2)."""
+    """One pass of collisions across the faces (i, i + 1) of `axis` with i = parity (mod 2)."""
     ndim = mass.ndim
     n = mass.shape[axis]
     idx = jnp.arange(n).reshape(tuple(-1 if b == axis else 1 for b in range(ndim)))
@@ -99,42 +99,25 @@ def _collide(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, pari
     return mom - delta + shift(delta, left_of, 1), ener - work + shift(work, left_of, 0)
 
 
-def _donate(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, parity: int) -> Array:
-    """The donations of one pass: across each pair (L, R), internal energy from the partner above its floor to the
-    one below, the deficit or DONOR_SHARE of the donor's margin if that is less (at most one partner is below)."""
-    ndim = mass.ndim
-    n = mass.shape[axis]
-    idx = jnp.arange(n).reshape(tuple(-1 if b == axis else 1 for b in range(ndim)))
-    left = (idx % 2 == parity) & (idx < n - 1)
-    right_of, left_of = _offset(axis, ndim, -1), _offset(axis, ndim, 1)
-    eps = internal_energy(mass, mom, ener)
-    deficit = jnp.maximum(floor - eps, 0.0)
-    spare = DONOR_SHARE * jnp.maximum(eps - floor, 0.0)
-    to_right = jnp.minimum(shift(deficit, right_of, 0), spare) - jnp.minimum(deficit, shift(spare, right_of, 0))
-    gift = jnp.where(left, to_right, 0.0)  # energy from L to R, held at L
-    return ener - gift + shift(gift, left_of, 0)
-
-
 def _sweep(mass: Array, floor: Array, mom: Array, ener: Array, axis: int) -> tuple[Array, Array]:
-    """The even-face pass then the odd-face pass of `axis` (each: collisions, then donations), as one loop over the
-    (traced) parity: the passes are compiled once (the repair is at every stage of every level; unrolled it was the
-    largest part of the two-level program)."""
+    """The even-face pass then the odd-face pass of `axis`, as one loop over the (traced) parity: the passes are
+    compiled once (the repair is at every stage of every level; unrolled it was the largest part of the two-level
+    program)."""
 
     def one_pass(parity, carry):
-        mom, ener = _collide(mass, floor, *carry, axis, parity)
-        return mom, _donate(mass, floor, mom, ener, axis, parity)
+        return _collide(mass, floor, *carry, axis, parity)
 
     return jax.lax.fori_loop(0, 2, one_pass, (mom, ener))
 
 
-def _sweeps(mass: Array, floor: Array, mom: Array, ener: Array, axes: tuple[int, ...]) -> tuple[Array, Array]:
+def _collisions(mass: Array, floor: Array, mom: Array, ener: Array, axes: tuple[int, ...]) -> tuple[Array, Array]:
     for axis in axes:
         mom, ener = _sweep(mass, floor, mom, ener, axis)
     return mom, ener
 
 
 def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Array, Array]:
-    """The mean of the x-first and the y-first sweeps (2D), with each axis's sweep compiled once: two turns of
+    """The mean of the x-first and the y-first collisions (2D), with each axis's sweep compiled once: two turns of
     (P, Q) -> (sweep_y(Q), sweep_x(P)) from (P, Q) = (s, s) give (sweep_y(sweep_x(s)), sweep_x(sweep_y(s)))."""
 
     def turn(_, carry):
@@ -143,6 +126,27 @@ def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Ar
 
     x_first, y_first = jax.lax.fori_loop(0, 2, turn, ((mom, ener), (mom, ener)))
     return 0.5 * (x_first[0] + y_first[0]), 0.5 * (x_first[1] + y_first[1])
+
+
+def _box_sum(f: Array, radius: int) -> Array:
+    """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond).
+
+    One `reduce_window` (a single XLA op) rather than a sum of shifted copies: three box sums at two call sites
+    per RK2 step made that a large, slow-compiling program."""
+    window = (2 * radius + 1,) * f.ndim
+    total = jax.lax.reduce_window(f, 0.0, jax.lax.add, window, (1,) * f.ndim, [(radius, radius)] * f.ndim)
+    return total - f
+
+
+def _donate(mass: Array, floor: Array, mom: Array, ener: Array) -> Array:
+    eps = internal_energy(mass, mom, ener)
+    deficit = jnp.maximum(floor - eps, 0.0)
+    spare = DONOR_SHARE * jnp.maximum(eps - floor, 0.0)
+    offered = _box_sum(spare, DONOR_RADIUS)
+    asked = jnp.where(offered > 0.0, deficit / jnp.where(offered > 0.0, offered, 1.0), 0.0)
+    asked_of = _box_sum(asked, DONOR_RADIUS)  # fraction of its spare each donor is asked for
+    scale = 1.0 / jnp.maximum(asked_of, 1.0)
+    return ener - spare * jnp.minimum(asked_of, 1.0) + asked * _box_sum(spare * scale, DONOR_RADIUS)
 
 
 def repair_particles(
@@ -162,9 +166,9 @@ def repair_particles(
 def _repair(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Array, Array]:
     ndim = mass.ndim
     if ndim == 1:
-        mom, ener = _sweeps(mass, floor, mom, ener, (0,))
+        mom, ener = _collisions(mass, floor, mom, ener, (0,))
     elif ndim == 2:
         mom, ener = _both_orders(mass, floor, mom, ener)
     else:
         raise NotImplementedError(f"particle repair in {ndim}D")
-    return mom, ener
+    return mom, _donate(mass, floor, mom, ener)

@@ -30,36 +30,17 @@ def _particles(shape, seed):
     return tuple(jnp.asarray(a) for a in (mass, mom0, ener0, mom, ener0.copy()))
 
 
-def _heavy_axis_neighbour(mass: np.ndarray) -> np.ndarray:
-    """Whether a particle has a heavy particle among its axis neighbours (its partners in the repair's passes)."""
-    heavy = mass > 0.1
-    out = np.zeros_like(heavy)
-    for axis in range(mass.ndim):
-        for k in (1, -1):
-            shifted = np.roll(heavy, k, axis)
-            edge = [slice(None)] * mass.ndim
-            edge[axis] = 0 if k == 1 else -1
-            shifted[tuple(edge)] = False  # no partner across the edge
-            out |= shifted
-    return out
-
-
 @pytest.mark.parametrize("shape", [(48,), (20, 20)], ids=["1d", "2d"])
 def test_repair_restores_the_floor_and_conserves(shape):
-    """Kicked particles fall below the floor; after the repair every particle with a heavy partner is at or above
-    it, no particle ends below both its floor and its value before the repair, and total momentum and energy are
-    unchanged to round-off (mass is never touched). A light particle whose partners are all light can stay below:
-    the repair pays from partners across one face per pass, never from two cells away (its bounded reach); this
-    data has such clusters (a third of the particles are light)."""
+    """Kicked particles fall below the floor; after the repair every particle is at or above it, and total
+    momentum and energy are unchanged to round-off (mass is never touched)."""
     mass, mom0, ener0, mom, ener = _particles(shape, 1)
     floor = FLOOR * np.asarray(internal_energy(mass, mom0, ener0))
     before = np.asarray(internal_energy(mass, mom, ener))
-    reachable = _heavy_axis_neighbour(np.asarray(mass))
-    assert np.sum((before < floor) & reachable) >= 5  # the data really needs repairing
+    assert np.sum(before < floor) >= 5  # the data really needs repairing
     mom1, ener1 = repair_particles(mass, mom0, ener0, mom, ener)
     after = np.asarray(internal_energy(mass, mom1, ener1))
-    assert np.all(after[reachable] >= floor[reachable] * (1.0 - 1e-9))
-    assert np.all(after >= np.minimum(before, floor) - 1e-12 * np.abs(floor))
+    assert np.all(after >= floor * (1.0 - 1e-9))
     axes = tuple(range(1, 1 + len(shape)))
     np.testing.assert_allclose(np.sum(mom1, axis=axes), np.sum(mom, axis=axes), rtol=0, atol=1e-12)
     np.testing.assert_allclose(float(jnp.sum(ener1)), float(jnp.sum(ener)), rtol=1e-14)
@@ -195,9 +176,9 @@ def test_gradient_through_the_bounded_remesh_is_finite():
 
 
 def test_repair_dependence_stays_within_its_radius():
-    """The repaired particles depend on the updated ones within REPAIR_RADIUS = 2 cells (the count that
+    """The repaired particles depend on the updated ones within REPAIR_RADIUS cells (the count that
     `LevelSolver.step_radius`, and so zone 2, adds per remesh), at a state where collisions and donation both act
-    around two deficits three cells apart; the bound is attained (the even pass, then the odd one)."""
+    around two deficits three cells apart. Measured reach: 6 of the 8 of the structural count."""
     n = 40
     rng = np.random.default_rng(7)
     mass = jnp.asarray(1.0 + rng.random(n))
@@ -215,17 +196,17 @@ def test_repair_dependence_stays_within_its_radius():
 
     jac = np.abs(np.asarray(jax.jacfwd(repaired)(jnp.stack([mom[0], ener])))).max(axis=(0, 2))
     dist = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :])
-    assert REPAIR_RADIUS == 2
+    assert REPAIR_RADIUS == 8
     assert np.all(jac[dist > REPAIR_RADIUS] == 0.0)
-    assert np.max(jac[dist == REPAIR_RADIUS]) > 0.0
+    assert np.max(jac[dist == 6]) > 0.0
 
 
 def test_step_radius_counts_the_repair():
     """Every remesh of a step with a repairing remesher widens the step's dependence by REPAIR_RADIUS: RK2 has
-    two (stage 2 and the end), so 10 + 2 (limiter) + 2 * 2 = 16 cells; without the repair 12."""
+    two (stage 2 and the end), so 10 + 2 (limiter) + 2 * 8 = 28 cells; without the repair 12."""
     solver = build(load_config("entropy_wave", ["grid.n=[64]", 'numerics.limiter="positive"'])).solver
     assert solver.remesher.repair_radius == REPAIR_RADIUS
-    assert solver.step_radius == 16
+    assert solver.step_radius == 28
     plain = eqx.tree_at(lambda s: s.remesher, solver, PositiveRemesher(repair_particles=False))
     assert plain.step_radius == 12
 
@@ -233,7 +214,8 @@ def test_step_radius_counts_the_repair():
 def test_repair_is_bitwise_symmetric_about_the_diagonal():
     """A state symmetric under transpose (x <-> y, momentum components swapped) stays so bit for bit through the
     repair evaluated op by op (`disable_jit`: the sweeps are loops, whose bodies XLA would otherwise compile and
-    fuse differently along x and y): the repair averages the x-first and y-first orders of its passes."""
+    fuse differently along x and y): collisions average the x-first and y-first orders, and the donation's window
+    sums are symmetric."""
     from pgamr_jax.remeshing.repair import _repair
 
     mass, mom0, ener0, mom, ener = _particles((20, 20), 1)
