@@ -16,8 +16,19 @@ After Bergdorf, Cottet and Koumoutsakos, as the paper uses it (see ../shared/MET
   conservative, and at ratio 8 it is exact for quadratics.
 * The composite solution: the restricted coarse cells are owned by the fine level (by its cells inside them), the
   others by the coarse level.
+* The flux correction (`reflux`, `conservative=True`): each level conserves on its own, so what the coarse step
+  moved into the restricted cells, less what the fine sub-steps moved into the fine cells inside them, is what the
+  two levels counted differently across the interface; it is taken from the coarse cells just outside, so the
+  exchange is counted once, as the fine level saw it. The composite solution then changes by the coarse level's
+  boundary budget only, to round-off (tested in a periodic box). Off by default: it is the interface flux only on
+  a 1D Cartesian block. Elsewhere a restricted cell's share also holds the levels' differing fluxes across the
+  faces transverse to its line (and, on polar grids, the net radial force of the pressure on a column's sides),
+  which the correction would put at the interface (on the paper's Noh run: the force of the coarse level's viscous
+  pressure q, 64 times the fine level's in the converging inflow, on the columns' sides). The correct correction
+  needs each level's fluxes through the interface faces, from inside the level step.
 
-The coupling is not conservative (each level counts the interface flux itself): keep shocks inside the block.
+Without the correction the coupling is not conservative (each level counts the interface flux itself): keep
+shocks inside the block.
 
 The module is longer than most because the transfer matrices, the zone masks and the sub-cycled step are built
 and used together by `TwoLevel`; the adaptive hierarchy is where it will be split (placement apart from transfer).
@@ -32,7 +43,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, Bool, Float, Int
 
 from .boundary import AbstractBoundary, GridFields, Outflow, pad, set_slab
 from .geometry.base import AbstractGeometry
@@ -148,8 +159,14 @@ class TwoLevel(AbstractStepper):
     zone2: Bool[Array, " *fine"]
     restricted: Bool[Array, " *coarse"]
     fine_owned: Bool[Array, " *fine"]
+    reflux_target: Int[Array, " *block"]
+    """For each coarse cell of the block, the flat coarse index of the cell that takes its share of the flux
+    correction (`reflux`): for a restricted cell the cell just outside the restricted set, otherwise itself (its
+    share is zero)."""
     ghosts_from_coarse: bool = eqx.field(static=True, default=True)
     """False fills the open sides' ghosts by zero-gradient extrapolation instead: zone 1 must not notice (tests)."""
+    conservative: bool = eqx.field(static=True, default=False)
+    """Apply the flux correction (`reflux`): the interface flux on a 1D Cartesian block (see the module docstring)."""
 
     @staticmethod
     def build(
@@ -158,6 +175,7 @@ class TwoLevel(AbstractStepper):
         time_ratio: int | None = None,
         zone2_width: int | None = None,
         ghosts_from_coarse: bool = True,
+        conservative: bool = False,
     ) -> TwoLevel:
         """Derive the fine level, zone widths, transfer matrices and masks. `zone2_width` (fine cells) overrides
         the derived width: only for showing that the derived one is needed."""
@@ -222,7 +240,9 @@ class TwoLevel(AbstractStepper):
             jnp.asarray(_outer(zone2_1d, np.logical_or)),
             jnp.asarray(restricted),
             jnp.asarray(_outer(owned_1d)),
+            jnp.asarray(_reflux_targets(restricted, axes) if conservative else _own_indices(restricted, axes)),
             ghosts_from_coarse,
+            conservative,
         )
 
     # -- static views ------------------------------------------------------------------------------------------
@@ -325,6 +345,38 @@ class TwoLevel(AbstractStepper):
         low = _apply(self.restrict_positive, stacked, 1, inner) / cvol
         return self.restricted_state(coarse, high, low)
 
+    def reflux(self, coarse: State, before: State, stepped: State, fine_gained: Array) -> State:
+        """The coarse state with the flux correction: what the coarse step moved into the restricted cells, less
+        what the fine sub-steps moved into the fine cells they cover, goes to the coarse cells next to them.
+
+        Each level conserves on its own, so the difference is what the two levels counted differently across the
+        interface of the restricted set (and across the domain boundary inside it), summed over the sub-steps:
+        taking it from the cells outside that interface counts the exchange once, as the fine level saw it, and
+        the composite solution (coarse cells outside the restricted set, fine cells inside) then changes by the
+        coarse level's boundary budget only, to round-off. Each restricted cell hands its share to the nearest
+        cell outside the set along a grid line (`reflux_target`): in a disc, the same angle. The sum over a line
+        is its interface flux difference plus the difference of the levels' fluxes across the line's sides inside
+        the set, so this is refluxing only where the line has no sides (a 1D Cartesian block).
+
+        `coarse` is the restricted state, `before` and `stepped` the coarse level before and after its step, and
+        `fine_gained` what the sub-steps added to each fine cell's mass, momentum and energy (`fine_gain`)."""
+        d = self.fine.geometry.vector_dim
+        gained_c = _extensive(stepped, self.coarse.geometry) - _extensive(before, self.coarse.geometry)
+        per_coarse = _coarsen(jnp.where(self.fine_owned, fine_gained, 0.0), self.axes)  # over the block
+        diff = jnp.where(self.restricted[self.block], gained_c[(slice(None),) + self.block] - per_coarse, 0.0)
+        k, n = diff.shape[0], math.prod(self.coarse.geometry.shape)
+        flat = diff.reshape(k, -1)
+        share = jnp.zeros((k, n), diff.dtype).at[:, self.reflux_target.reshape(-1)].add(flat)
+        vol = self.coarse.geometry.volumes(0)
+        share = share.reshape((k,) + vol.shape) / vol
+        return State(coarse.rho + share[0], coarse.mom + share[1 : 1 + d], coarse.ener + share[1 + d])
+
+    def fine_gain(self, before: State, after: State, geo: AbstractGeometry | None = None) -> Array:
+        """Mass, momentum and energy that the fine sub-steps added to each fine cell (of `geo`, the fine geometry
+        or a slab's), stacked."""
+        geo = self.fine.geometry if geo is None else geo
+        return _extensive(after, geo) - _extensive(before, geo)
+
     def fine_solver(self, old: GridFields, new: GridFields, t0, dt) -> LevelSolver:
         """The fine level with its open sides' ghosts filled from the prolonged coarse fields."""
         fill = CoarseFill(old, new, jnp.asarray(t0), jnp.asarray(dt)) if self.ghosts_from_coarse else Outflow()
@@ -359,8 +411,10 @@ class TwoLevel(AbstractStepper):
 
         ks = jnp.arange(n, dtype=levels.fine.rho.dtype)
         (fine_new, info), _ = jax.lax.scan(sub, (levels.fine, info_c), ks)
-        coarse_new = self.restrict_into(params, coarse_new, fine_new, t + dt)
-        return Levels(coarse_new, fine_new), info
+        restricted = self.restrict_into(params, coarse_new, fine_new, t + dt)
+        if self.conservative:
+            restricted = self.reflux(restricted, levels.coarse, coarse_new, self.fine_gain(levels.fine, fine_new))
+        return Levels(restricted, fine_new), info
 
     def stable_dt(self, params: Params, levels: Levels):
         """The coarse step limit: the coarse level's, and time_ratio times the fine level's over zone 1 (zone 2 is
@@ -379,6 +433,50 @@ def _placeholder() -> AbstractBoundary:
     zero = jnp.zeros(())
     fields = GridFields(zero, zero, zero, zero)
     return CoarseFill(fields, fields, zero, zero + 1.0)
+
+
+def _extensive(state: State, geo: AbstractGeometry) -> Array:
+    """Mass, momentum and energy per cell, stacked (quantities first)."""
+    return jnp.concatenate([state.rho[None], state.mom, state.ener[None]]) * geo.volumes(0)
+
+
+def _coarsen(a: Array, axes: tuple[AxisBlock, ...]) -> Array:
+    """Sums of fine-cell values over each coarse cell of the block (quantities first)."""
+    for axis, ax in enumerate(axes):
+        if ax.ratio > 1:
+            k = axis + 1
+            a = a.reshape(a.shape[:k] + (ax.count, ax.ratio) + a.shape[k + 1 :]).sum(axis=k + 1)
+    return a
+
+
+def _own_indices(restricted: np.ndarray, axes: tuple[AxisBlock, ...]) -> np.ndarray:
+    """The flat coarse index of each coarse cell of the block (no flux correction: every share stays put)."""
+    block = tuple(slice(ax.start, ax.start + ax.count) for ax in axes)
+    return np.arange(restricted.size).reshape(restricted.shape)[block]
+
+
+def _reflux_targets(restricted: np.ndarray, axes: tuple[AxisBlock, ...]) -> np.ndarray:
+    """For each coarse cell of the block, the flat coarse index that takes its flux correction: for a restricted
+    cell the cell just outside the restricted box across its nearest open side (ties: the first axis, then lo),
+    the cell next to the interface; for the others their own index."""
+    span = []
+    for axis, ax in enumerate(axes):
+        line = np.any(restricted, axis=tuple(b for b in range(restricted.ndim) if b != axis))
+        idx = np.flatnonzero(line)
+        span.append((int(idx[0]), int(idx[-1]) + 1, ax.lo_open, ax.hi_open))
+    targets = np.arange(restricted.size).reshape(restricted.shape)
+    for cell in np.argwhere(restricted):
+        best = None
+        for axis, (lo, hi, lo_open, hi_open) in enumerate(span):
+            for dist, outside, is_open in ((cell[axis] - lo, lo - 1, lo_open), (hi - 1 - cell[axis], hi, hi_open)):
+                if is_open and (best is None or dist < best[0]):
+                    best = (dist, axis, outside)
+        if best is None:
+            raise ValueError("refinement: the restricted cells have no side facing the coarse level")
+        target = cell.copy()
+        target[best[1]] = best[2]
+        targets[tuple(cell)] = np.ravel_multi_index(tuple(target), restricted.shape)
+    return targets[tuple(slice(ax.start, ax.start + ax.count) for ax in axes)]
 
 
 def _outer(parts: list[np.ndarray], op=np.logical_and) -> np.ndarray:

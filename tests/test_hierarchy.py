@@ -12,6 +12,7 @@ from pgamr_jax.config import ConfigError, load_config
 from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.hierarchy import CoarseFill, Levels, TwoLevel, block_axes
 from pgamr_jax.physics import Params
+from pgamr_jax.remeshing.repair import REPAIR_RADIUS
 from pgamr_jax.runner import build, run
 from pgamr_jax.state import State
 
@@ -35,8 +36,9 @@ def _params() -> Params:
     return Params.make(1.4, 1.0, 0.5, 0.5, 2.0, dtype=jnp.float64)
 
 
-def _periodic_1d(n: int, kernel: str = "mp4", rk: str = "rk2"):
-    return build(load_config("entropy_wave", [f"grid.n=[{n}]", f'numerics.kernel="{kernel}"', f'numerics.rk="{rk}"']))
+def _periodic_1d(n: int, kernel: str = "mp4", rk: str = "rk2", limiter: str = "none"):
+    overrides = [f"grid.n=[{n}]", f'numerics.kernel="{kernel}"', f'numerics.rk="{rk}"', f'numerics.limiter="{limiter}"']
+    return build(load_config("entropy_wave", overrides))
 
 
 @pytest.mark.parametrize("kernel, rk, radius, attained", [("mp4", "rk2", 10, 10), ("mp4", "rk4", 22, 21)])
@@ -61,8 +63,8 @@ def test_step_radius_is_the_one_step_dependence(kernel, rk, radius, attained):
     assert np.max(jac[dist == attained]) > 0.0
 
 
-def _two_level_1d(zone2_width=None, ghosts_from_coarse=True, ratio=2):
-    problem = _periodic_1d(48)
+def _two_level_1d(zone2_width=None, ghosts_from_coarse=True, ratio=2, limiter="none", n=48):
+    problem = _periodic_1d(n, limiter=limiter)
     axes = block_axes(problem.solver.geometry, (0.25, 0.75), ratio)
     return TwoLevel.build(problem.solver, axes, zone2_width=zone2_width, ghosts_from_coarse=ghosts_from_coarse)
 
@@ -99,6 +101,62 @@ def test_zone2_width_is_load_bearing():
     w = derived.zone2_width
     leak7, leak6 = (_zone1_jacobian_on_ghosts(_two_level_1d(zone2_width=w - k)) for k in (3, 4))
     assert 1e-13 < leak7 < leak6
+
+
+def test_zone2_width_with_the_repairing_remesher():
+    """With the positive remesher (flux limiter and particle repair) the derived zone 2 is 28 fine cells: 10 for
+    RK2 + M'4, and per remesh (two) one for the limiter and REPAIR_RADIUS = 8 for the repair. Fine zone 1 after a
+    sub-step does not depend on the fine ghosts at that width; at 6 cells it does (the test sees a leak). At this
+    state neither the limiter nor the repair acts near zone 2, so their 18 cells are counted, not exhibited here:
+    the repair's reach is bounded in tests/remeshing/test_repair.py."""
+    derived = _two_level_1d(limiter="positive", n=96)
+    assert derived.fine.remesher.repair_radius == REPAIR_RADIUS == 8
+    assert derived.zone2_width == derived.fine.step_radius == 28
+    assert _zone1_jacobian_on_ghosts(derived) == 0.0
+    assert _zone1_jacobian_on_ghosts(_two_level_1d(zone2_width=6, limiter="positive", n=96)) > 1e-13
+
+
+def _composite_totals(two: TwoLevel, levels: Levels) -> np.ndarray:
+    """Mass, momentum and energy of the composite solution (coarse cells outside the restricted set, fine cells
+    inside it)."""
+    out = []
+    for solver, st, own in ((two.coarse, levels.coarse, two.coarse_owned), (two.fine, levels.fine, two.fine_owned)):
+        vol = np.asarray(solver.geometry.volumes(0))
+        ext = np.concatenate([np.asarray(st.rho)[None], np.asarray(st.mom), np.asarray(st.ener)[None]]) * vol
+        out.append(ext[:, np.asarray(own)].sum(axis=1))
+    return out[0] + out[1]
+
+
+def _pulse(params: Params, geometry) -> State:
+    """A strong pressure pulse inside the block: its waves cross both interfaces within a few steps."""
+    x = np.asarray(geometry.centres(0))
+    r2 = sum((c - 0.5 * (0.25 + 0.75 if geometry.ndim == 1 else 0.0)) ** 2 for c in x)
+    width = 0.05 if geometry.ndim == 1 else 1.0
+    rho = 1.0 + 0.0 * r2
+    p = 1.0 + 4.0 * np.exp(-r2 / width**2)
+    u = np.zeros((geometry.vector_dim,) + rho.shape)
+    return State.from_primitives(params, jnp.asarray(rho), jnp.asarray(u), jnp.asarray(p))
+
+
+@pytest.mark.parametrize("conservative", [True, False], ids=["reflux", "no_reflux"])
+def test_two_level_run_conserves_in_a_periodic_box(conservative):
+    """A periodic 1D box (zero boundary budget) with a block (ratio 2) and a pressure pulse whose waves cross the
+    interfaces: with the flux correction the composite mass, momentum and energy are constant to round-off; without
+    it they drift by the levels' differing interface fluxes, orders of magnitude more."""
+    problem = _periodic_1d(48)
+    axes = block_axes(problem.solver.geometry, (0.25, 0.75), 2)
+    two = TwoLevel.build(problem.solver, axes, conservative=conservative)
+    params = problem.params
+    levels = two.initial(lambda g: _pulse(params, g))
+    carry, _ = simulate(two, params, levels, TimeControl(t_end=0.1, cfl=0.4))
+    assert bool(carry.status.ok) and int(carry.step) > 10
+    before, after = _composite_totals(two, levels), _composite_totals(two, carry.state)
+    scale = np.array([before[0], before[0], before[2]])  # momentum starts at zero: measured against the mass
+    drift = np.abs(after - before) / scale
+    if conservative:
+        assert np.all(drift < 1e-13), drift
+    else:
+        assert drift[0] > 1e-6 and drift[2] > 1e-6, drift
 
 
 def _sod_two_level(extent, ratio, ghosts_from_coarse=True, t_end=0.2):
