@@ -142,6 +142,15 @@ def _sum(terms: dict, axis: int) -> Array:
     return total
 
 
+def _sum_of(terms: list[Array]) -> Array:
+    """terms[0] + terms[1] + ...: with two terms the sum is the same bits as that of their images (addition
+    commutes)."""
+    total = terms[0]
+    for t in terms[1:]:
+        total = total + t
+    return total
+
+
 def _face_divergence(phi: Array, axis: int) -> Array:
     return phi - shift(phi, (1,), axis)
 
@@ -267,8 +276,9 @@ def positive_remesh(
         if diffusion > 0.0:
             vol = jnp.ones_like(u[0]) if volumes is None else volumes
             exchange = [_exchange(low, vol, lam[a], a, diffusion) for a in range(ndim)]
-            for a, phi in enumerate(exchange):
-                low = low - _face_divergence(phi, 1 + a)
+            # the axes' divergences summed before they meet low: low - D_x - D_y would round differently from its
+            # image under x <-> y
+            low = low - _sum_of([_face_divergence(phi, 1 + a) for a, phi in enumerate(exchange)])
             fluxes = [phi - x for phi, x in zip(fluxes, exchange, strict=True)]
         if not (ndim > 1 and split_by_flux):
             return low, fluxes, None

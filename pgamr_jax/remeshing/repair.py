@@ -131,11 +131,22 @@ def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Ar
 def _box_sum(f: Array, radius: int) -> Array:
     """Sum of f over the (2 radius + 1)^d neighbours of each cell, the cell itself excluded (zero beyond).
 
-    One `reduce_window` (a single XLA op) rather than a sum of shifted copies: three box sums at two call sites
-    per RK2 step made that a large, slow-compiling program."""
-    window = (2 * radius + 1,) * f.ndim
-    total = jax.lax.reduce_window(f, 0.0, jax.lax.add, window, (1,) * f.ndim, [(radius, radius)] * f.ndim)
+    One `reduce_window` per axis rather than a sum of shifted copies: three box sums at two call sites per RK2
+    step made that a large, slow-compiling program. A single 2D window would add its terms row by row, an order
+    that the mirror image about x = y does not share; the mean of the x-first and the y-first sums does."""
+    total = _axis_box_sums(f, radius, tuple(range(f.ndim)))
+    if f.ndim == 2:  # the mean of the x-first and y-first sums: the same bits as its image under x <-> y
+        total = 0.5 * (total + _axis_box_sums(f, radius, (1, 0)))
     return total - f
+
+
+def _axis_box_sums(f: Array, radius: int, axes: tuple[int, ...]) -> Array:
+    """The box sum as window sums along one axis after another, in the order `axes`."""
+    for axis in axes:
+        window = tuple(2 * radius + 1 if b == axis else 1 for b in range(f.ndim))
+        pads = [(radius, radius) if b == axis else (0, 0) for b in range(f.ndim)]
+        f = jax.lax.reduce_window(f, 0.0, jax.lax.add, window, (1,) * f.ndim, pads)
+    return f
 
 
 def _donate(mass: Array, floor: Array, mom: Array, ener: Array) -> Array:

@@ -1,14 +1,25 @@
 """Sedov-Taylor blast wave: the exact similarity solution (Kamm & Timmes 2007) and the solver against it."""
 
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from pgamr_jax import cli, load_config
 from pgamr_jax.exact import SedovFunctions, sedov_alpha, sedov_shock, sedov_solution
 from pgamr_jax.exact.sedov import AREA
+from pgamr_jax.remeshing.kernels import LinearHat, MPrime4
+from pgamr_jax.remeshing.positive import EXCHANGE, positive_remesh
 from pgamr_jax.runner import build, run
+
+ROOT = Path(__file__).resolve().parents[2]
 
 GAMMAS_J = [(g, j) for g in (1.4, 5.0 / 3.0) for j in (1, 2, 3)]
 
@@ -209,25 +220,76 @@ def test_spherical_blast_against_the_peer_case_at_n200():
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 1.2 / 200, err
 
 
+QUARTER_DOMAIN = """
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+from pgamr_jax import load_config, run
+result = run(load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.3"]))
+vol = np.asarray(result.problem.solver.geometry.volumes(0))
+before, after = (np.asarray(s.totals(vol)).tolist() for s in (result.problem.initial, result.state))
+json.dump({"failure": result.failure, "before": before, "after": after, **result.errors()}, sys.stdout)
+"""
+
+
 def test_quarter_domain_sedov_is_symmetric_and_conservative():
-    """sedov_2d at 40^2 (h = 0.025) to t = 0.3: mass and energy kept to round-off (symmetry planes, gas at rest
-    at the outer edges); L1(rho) <= 0.08, the shock within a cell of the exact 0.411 and the ring-averaged peak
-    at least 2.4 (measured 0.075, 0.425 and 2.66; the preset before, limiter bounded with c_q = 1, c_l = 0.5, gave
-    0.0902, 0.475 (2.6 cells out) and 1.63). Symmetry about x = y: the step is bitwise symmetric evaluated op by
-    op (checked over 30 steps), but compiled, XLA's fused multiply-adds break it at 1e-16 and the local density
-    bounds' discrete choices in the near-vacuum centre amplify that to 1.7e-4 within one step (step 14 of 30 at
-    dt = 1e-3). The end value is chaotic in the compiled code's rounding (measured 1.6e-3 and 5.2e-3 with the
-    same physics before the step's fusion was reorganised; 1.5e-3 now). The particle repair is a second
-    amplifier: the positive limiter gives 5.4e-4 with it and 4.4e-10 without (the repair itself is bitwise symmetric
-    op by op; compiled, it rounds at 1e-18). So this bounds round-off growth at 1e-2, not the method's symmetry,
-    which is exact."""
-    result = run(load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.3"]))
-    assert result.failure is None
-    geo = result.problem.solver.geometry
-    vol = np.asarray(geo.volumes(0))
-    before, after = (np.asarray(s.totals(vol)) for s in (result.problem.initial, result.state))
+    """sedov_2d at 40^2 (h = 0.025) to t = 0.3, compiled without fused multiply-adds (XLA_FLAGS caps the CPU
+    instruction set at AVX, in a fresh process: the flag is read when the backend starts). Symmetry about x = y
+    to the last bit; mass and energy kept to round-off (symmetry planes, gas at rest at the outer edges); L1(rho)
+    <= 0.08, the shock within a cell of the exact 0.411 and the ring-averaged peak at least 2.4 (measured 0.075,
+    0.425 and 2.66). With fused multiply-adds a * b + c * d rounds one product and not the other, so the x and y
+    parts of a sum round differently at 1e-16, and the discrete choices of the limiter and the repair in the
+    near-vacuum centre amplify that (to about 1e-4 .. 1e-3 at t = 0.3): the method itself is symmetric."""
+    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_cpu_max_isa=AVX").strip())
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    out = subprocess.run(
+        [sys.executable, "-c", QUARTER_DOMAIN], env=env, capture_output=True, text=True, timeout=900, check=True
+    )
+    err = json.loads(out.stdout.strip().splitlines()[-1])
+    assert err["failure"] is None
+    before, after = err["before"], err["after"]
     assert abs(after[0] - before[0]) <= 1e-12 * before[0] and abs(after[-1] - before[-1]) <= 1e-12 * before[-1]
-    err = result.errors()
-    assert err["asymmetry"] < 1e-2 and err["l1_rho"] <= 0.08 and err["peak_rho"] >= 2.4, err
+    assert err["asymmetry"] == 0.0, err
+    assert err["l1_rho"] <= 0.08 and err["peak_rho"] >= 2.4, err
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 0.025, err
     assert math.isclose(err["shock_radius_exact"], 0.75 * 0.3**0.5, rel_tol=1e-4)
+
+
+def _mirror(stacked):
+    """The image under x <-> y of stacked 2D states (m, m u_x, m u_y, m E)."""
+    return jnp.swapaxes(stacked[jnp.array([0, 2, 1, 3])], 1, 2)
+
+
+def test_limited_remesh_is_bitwise_symmetric_about_the_diagonal():
+    """The preset's remesh (bounded_mapped: M'4 limited toward the hat with the positive exchange, density bounds
+    at the particles' volumes) of a random state symmetric about x = y, op by op: the image of the result is the
+    result bit for bit. Each axis's exchange divergence is summed with the other's before it meets the low-order
+    state (subtracting them one after the other rounds differently from the mirror image: 4e-16 on this state)."""
+    rng = np.random.default_rng(3)
+    n = 16
+
+    def sym(a):
+        a = jnp.asarray(a)
+        return 0.5 * (a + a.T)
+
+    rho, e, vol, p_vol = (sym(rng.uniform(lo, hi, (n, n))) for lo, hi in ((0.5, 2), (0.01, 1), (0.8, 1.2), (0.5, 1.5)))
+    ux, lam_x = jnp.asarray(rng.uniform(-1, 1, (n, n))), jnp.asarray(rng.uniform(-0.6, 0.6, (n, n)))
+    u, lam = jnp.stack([ux, ux.T]), jnp.stack([lam_x, lam_x.T])
+    m = rho * vol
+    stacked = jnp.stack([m, m * u[0], m * u[1], m * (e + 0.5 * (u[0] ** 2 + u[1] ** 2))])
+    assert jnp.array_equal(stacked, _mirror(stacked))
+    with jax.disable_jit():
+        out = positive_remesh(
+            lam,
+            stacked,
+            2,
+            kernel=MPrime4(),
+            base=LinearHat(),
+            bounded=True,
+            volumes=vol,
+            diffusion=EXCHANGE,
+            particle_volumes=p_vol,
+        )
+    assert float(jnp.max(jnp.abs(out - stacked))) > 1e-3  # the particles moved
+    assert jnp.array_equal(out, _mirror(out))
