@@ -182,14 +182,16 @@ def test_deposit_puts_e0_in_the_domain():
 
 @pytest.mark.parametrize(
     ("k", "l1", "shock", "peak"),
-    [(1, 0.09, 0.02, 3.8), (2, 0.08, 0.012, 4.2), (3, 0.125, 0.012, 4.1)],
+    [(1, 0.068, 0.012, 4.45), (2, 0.071, 0.012, 4.24), (3, 0.125, 0.012, 4.1)],
     ids=["planar", "cylindrical", "spherical"],
 )
 def test_radial_sedov_at_n100(k, l1, shock, peak):
-    """Limiter bounded_mapped, N = 100 (dr = 0.012), t = 1, the presets' c_q = 0.5, c_l = 0: reaches t_end (so
-    rho > 0, p >= 0); mass and energy kept to round-off; L1(rho), shock radius and ring-averaged peak against the
-    exact solution (measured: L1 0.080, 0.073, 0.112; shock 0.016, 0.006, 0.008 too far out; peak 3.96, 4.38,
-    4.26 of 6). The bounds allow about 10 % on L1 and 5 % on the peak. With the exchange a fixed 1/6 per remesh,
+    """Limiter bounded_mapped, N = 100 (dr = 0.012), t = 1, the presets (c_l = 0; c_q = 0.5, 0.1, 0.5; cfl 0.6,
+    0.4, 0.4): reaches t_end (so rho > 0, p >= 0); mass and energy kept to round-off; L1(rho), shock radius and
+    ring-averaged peak against the exact solution (measured: L1 0.0618, 0.0644, 0.112; shock 0.004 out, 0.006 in,
+    0.008 out; peak 4.69, 4.46, 4.26 of 6). The bounds allow about 10 % on L1, 5 % on the peak and a cell on the
+    shock. The planar and cylindrical presets before (cfl 0.4, c_q = 0.5) gave L1 0.080 and 0.073, peak 3.96 and
+    4.38. With the exchange a fixed 1/6 per remesh,
     the bounds taking the particles at their cells' volumes and c_q = 1, c_l = 0.5 (the settings before), the
     same runs gave L1 0.108, 0.158, 0.265, shock 0.016, 0.042, 0.044 and peak 3.18, 2.77, 2.56: every L1 and
     peak bound fails there."""
