@@ -3,16 +3,21 @@
 Run: python -m pgamr_jax.bench.studies.sedov_scan [--scan] [--peer] [--two-d N]. The cases are the radial presets at N =
 400 for gamma = 1.4 and 5/3 and the spherical case compared with a peer (e0 = 2, t = 0.4); `--scan` adds a grid of
 viscosity coefficients (c_q, c_l) on that spherical case (the coefficients are traced: one compile serves it), `--peer`
-runs jf1uids on the same spherical grid (its spherical mode: HLL, MUSCL, minmod, cfl 0.4, float64) scored by the same
-metrics, and `--two-d N` adds sedov_2d at N^2 (the preset's 200^2 is slow on CPU). Writes
-benchmarks/results/sedov_scan-<date>.json: per run the overrides, whether it finished, and `Result.errors()` (L1 of rho
-over the grid and over r < 1.25 r_s, shock radius, ring-averaged peak, asymmetry).
+runs jf1uids on the same planar and spherical grids (HLL, MUSCL, minmod, cfl 0.4, float64; a reflecting wall at r = 0;
+it has no 1D cylindrical mode) scored by the same metrics, and `--two-d N` adds sedov_2d at N^2 (the preset's 200^2 is
+slow on CPU), once as compiled by default and once in a child process without fused multiply-adds (XLA_FLAGS caps the
+CPU instruction set at AVX; the flag is read when the backend starts), where the blast stays symmetric about x = y to
+the last bit. Writes benchmarks/results/sedov_scan-<date>.json: per run the overrides, whether it finished, and
+`Result.errors()` (L1 of rho over the grid and over r < 1.25 r_s, shock radius, ring-averaged peak, asymmetry).
 """
 
 import argparse
 import datetime
 import itertools
 import json
+import os
+import subprocess
+import sys
 import time
 
 import jax
@@ -42,11 +47,35 @@ def score(preset: str, overrides: tuple[str, ...]) -> dict:
     return row
 
 
-def jf1uids_spherical(preset: str, overrides: tuple[str, ...]) -> dict:
-    """jf1uids' spherical 1D mode on the same grid and initial state (e0 in the first cell), scored like ours."""
+NO_FMA = "--xla_cpu_max_isa=AVX"
+"""The XLA flag that keeps the compiled CPU code from fusing multiply-adds (AVX has none)."""
+
+
+def score_without_fma(preset: str, overrides: tuple[str, ...]) -> dict:
+    """`score` in a child process whose XLA compiles without fused multiply-adds."""
+    env = dict(os.environ, XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} {NO_FMA}".strip())
+    cmd = [sys.executable, "-m", "pgamr_jax.bench.studies.sedov_scan", "--row", preset, *overrides]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    row = json.loads(out.stdout.strip().splitlines()[-1]) | {"xla_flags": NO_FMA}
+    print(row, flush=True)
+    return row
+
+
+def jf1uids_radial(preset: str, overrides: tuple[str, ...]) -> dict:
+    """jf1uids' 1D mode of the preset's symmetry (planar: Cartesian with a reflecting wall at r = 0; spherical;
+    it has no 1D cylindrical mode) on the same grid and initial state (e0 in the first cell), scored like ours."""
     import jax.numpy as jnp
     import jf1uids as jf
-    from jf1uids.option_classes.simulation_config import DOUBLE_PRECISION, SPHERICAL, SnapshotSettings
+    from jf1uids.option_classes.simulation_config import (
+        CARTESIAN,
+        CYLINDRICAL,
+        DOUBLE_PRECISION,
+        OPEN_BOUNDARY,
+        REFLECTIVE_BOUNDARY,
+        SPHERICAL,
+        BoundarySettings1D,
+        SnapshotSettings,
+    )
 
     cfg = load_config(preset, list(overrides))
     problem = build(cfg)
@@ -55,10 +84,14 @@ def jf1uids_spherical(preset: str, overrides: tuple[str, ...]) -> dict:
     s = problem.initial
     rho0 = np.asarray(s.rho)
     p0 = np.asarray(s.pressure(problem.params))
+    k = problem.scene.k
+    # spherical sets its own (reflecting at r = 0, open outside); planar needs them spelled out
+    walls = {"boundary_settings": BoundarySettings1D(REFLECTIVE_BOUNDARY, OPEN_BOUNDARY)} if k == 1 else {}
     config = jf.SimulationConfig(
         numerical_precision=DOUBLE_PRECISION,
-        geometry=SPHERICAL,
+        geometry={1: CARTESIAN, 2: CYLINDRICAL, 3: SPHERICAL}[k],
         dimensionality=1,
+        **walls,
         box_size=float(geo.r_max),
         num_cells=geo.shape[0],
         return_snapshots=True,
@@ -95,7 +128,7 @@ def jf1uids_spherical(preset: str, overrides: tuple[str, ...]) -> dict:
         shock.rho,
     )
     row = {"preset": preset, "overrides": list(overrides), "code": "jf1uids", "failure": None, **err}
-    row["notes"] = "jf1uids spherical 1D: HLL, MUSCL, minmod, cfl 0.4, float64 (its defaults for spherical geometry)"
+    row["notes"] = f"jf1uids 1D, k = {k}: HLL, MUSCL, minmod, cfl 0.4, float64 (its defaults)"
     row["seconds"] = round(time.perf_counter() - tic, 1)
     print(row, flush=True)
     return row
@@ -106,19 +139,27 @@ def main() -> None:
     parser.add_argument("--scan", action="store_true", help="scan c_q, c_l on the spherical peer case")
     parser.add_argument("--peer", action="store_true", help="jf1uids on the spherical peer case")
     parser.add_argument("--two-d", type=int, default=0, metavar="N", help="sedov_2d at N^2 (200: the preset)")
+    parser.add_argument("--row", nargs="+", metavar="ARG", help=argparse.SUPPRESS)  # one run, its row on stdout
     args = parser.parse_args()
+    if args.row:
+        print(json.dumps(score(args.row[0], tuple(args.row[1:]))))
+        return
     rows = [score(*PEER_CASE)]
-    for preset, (label, gamma) in itertools.product(
-        ("sedov_planar", "sedov_cylindrical", "sedov_spherical"), GAMMAS.items()
-    ):
+    radial = list(itertools.product(("sedov_planar", "sedov_cylindrical", "sedov_spherical"), GAMMAS.items()))
+    for preset, (label, gamma) in radial:
         rows.append(score(preset, (gamma,)) | {"gamma": label})
     if args.two_d:
-        rows.append(score("sedov_2d", (f"grid.n=[{args.two_d}, {args.two_d}]",)))
+        two_d = ("sedov_2d", (f"grid.n=[{args.two_d}, {args.two_d}]",))
+        rows.append(score(*two_d))
+        rows.append(score_without_fma(*two_d))
     if args.scan:
         for c_q, c_l in itertools.product([0.25, 0.5, 1.0], [0.0, 0.1, 0.5]):
             rows.append(score(PEER_CASE[0], PEER_CASE[1] + (f"viscosity.c_q={c_q}", f"viscosity.c_l={c_l}")))
     if args.peer:
-        rows.append(jf1uids_spherical(*PEER_CASE))
+        rows.append(jf1uids_radial(*PEER_CASE))
+        for preset, (label, gamma) in radial:
+            if preset == "sedov_planar":  # jf1uids has no 1D cylindrical mode; spherical is the case above
+                rows.append(jf1uids_radial(preset, (gamma,)) | {"gamma": label})
     out = RESULTS / f"sedov_scan-{datetime.date.today().isoformat()}.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(rows, indent=1) + "\n")
