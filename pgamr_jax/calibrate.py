@@ -22,6 +22,7 @@ import optax
 
 from .config import CalibrateConfig, Config, ConfigError, load_config
 from .driver import levels_of
+from .errors import UnphysicalError
 from .gradients import DensityL1, PrimitiveInitial, RunLoss
 from .physics import Params
 from .precision_check import warn_if_unresolved
@@ -160,7 +161,7 @@ class History:
         """Index of the lowest loss among the accepted iterations."""
         good = [i for i, ok in enumerate(self.ok) if ok]
         if not good:
-            raise RuntimeError("calibration: no iteration had a physical run")
+            raise UnphysicalError("calibration: no iteration had a physical run")
         return min(good, key=lambda i: self.loss[i])
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -225,7 +226,7 @@ def calibrate(
         if good:
             prev = (z, state, g_z)
         elif prev is None:
-            raise RuntimeError("calibration: the run at the starting point is not physical")
+            raise UnphysicalError("calibration: the run at the starting point is not physical")
         else:  # reject: back to the last accepted point, with half the step
             scale *= 0.5
         z, state, g_z = prev

@@ -5,11 +5,12 @@
 Compiled programs are kept in a persistent cache ($PGAMR_COMPILE_CACHE, default ~/.cache/pgamr-jax/xla; "off"
 disables it; see `compile_cache`), so a repeated run of the same set-up loads its program instead of compiling.
 
-Exit codes: 0 success; 2 bad input (one line naming the key or value, no traceback), found before anything is
-compiled, the output directory included; 3 the run went unphysical (the guard's finding: step, time, cell and
-quantity; the last good state is written as last_good.h5); 4 the XLA runtime failed (out of memory, a lost
-device): not the input's fault nor the physics', so neither 2 nor 3. An error raised from inside the compiled run
-(below `driver.simulate`) is never taken for bad input, whatever its class: it is a runtime failure or a bug.
+Exit codes, chosen by the error's class (`errors`), never by where it was raised: 0 success; 2 bad input
+(`config.ConfigError`, `io.SnapshotError`, `errors.InputError`: one line naming the key or value, no traceback),
+found before anything is compiled, the output directory included; 3 the run went unphysical (the guard's finding:
+step, time, cell and quantity; the last good state is written as last_good.h5; `errors.UnphysicalError` for
+calibrate); 4 the XLA runtime failed (`errors.RUNTIME_ERRORS`: out of memory, a lost device): not the input's
+fault nor the physics', so neither 2 nor 3. Any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import traceback
 import warnings
 from pathlib import Path
 
@@ -38,14 +38,6 @@ def _out_dir_problem(out: Path) -> str | None:
     if not os.access(probe, os.W_OK | os.X_OK):
         return f"--out {out}: {probe} is not writable"
     return None
-
-
-def _raised_in_run(err: BaseException) -> bool:
-    """Whether `err` came from inside the compiled run (through `driver.simulate`) rather than from reading,
-    checking and building the input before it."""
-    from .driver import simulate
-
-    return any(frame.f_code is simulate.__code__ for frame, _ in traceback.walk_tb(err.__traceback__))
 
 
 def _runtime_message(err: BaseException) -> str:
@@ -177,18 +169,17 @@ def _cmd_run(args) -> int:
 
     from . import compile_cache
     from . import runner as runmod
+    from .errors import RUNTIME_ERRORS, InputError
 
     compile_cache.enable()
     runmod.set_precision(cfg)
     try:
         snapshots = out / "snapshots" if cfg.output.every is not None else None
         result = runmod.run(cfg, progress=not args.quiet, restart=args.restart, snapshot_dir=snapshots)
-    except jax.errors.JaxRuntimeError as err:
+    except RUNTIME_ERRORS as err:
         print(_runtime_message(err), file=sys.stderr)
         return EXIT_RUNTIME
-    except (NotImplementedError, ValueError) as err:  # building the problem (restart file, dt check): the input's
-        if _raised_in_run(err):
-            raise
+    except (ConfigError, io.SnapshotError, InputError) as err:  # found once the run is built (restart, dt check)
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if jax.process_index() == 0:  # a multi-host run: the state is gathered, one process writes
@@ -206,9 +197,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    import jax
-
+    from . import io
     from .config import ConfigError, load_config
+    from .errors import RUNTIME_ERRORS, InputError, UnphysicalError
 
     try:
         cfg = load_config(args.config, args.overrides)
@@ -224,13 +215,13 @@ def _cmd_calibrate(args) -> int:
         if problem is not None:
             raise ConfigError(problem)
         report = run_calibration(cfg, out, progress=not args.quiet)
-    except (ConfigError, NotImplementedError) as err:
+    except (ConfigError, io.SnapshotError, InputError) as err:
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except jax.errors.JaxRuntimeError as err:
+    except RUNTIME_ERRORS as err:
         print(_runtime_message(err), file=sys.stderr)
         return EXIT_RUNTIME
-    except RuntimeError as err:  # the run at the starting point is unphysical
+    except UnphysicalError as err:  # the run at the starting point (or at every iteration) is unphysical
         print(f"pgamr: {err}", file=sys.stderr)
         return EXIT_UNPHYSICAL
     print(report)

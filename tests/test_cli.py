@@ -27,6 +27,7 @@ import pytest
 
 from pgamr_jax import cli
 from pgamr_jax.config import DEFAULT_PRESET, SCENES, config_to_toml, dumps_toml, list_presets, load_config
+from pgamr_jax.errors import InputError, UnphysicalError
 from pgamr_jax.exact import RiemannState, sample_riemann
 from pgamr_jax.io import read_snapshot
 
@@ -447,6 +448,32 @@ def test_fixed_dt_run_reaches_t_end_exactly(tmp_path):
     )
 
 
+def test_cfl_snapshots_are_written_once_per_step_when_a_step_overshoots_several_targets(tmp_path, monkeypatch):
+    """output.every far below the CFL dt: every step crosses several snapshot times, and the segments after it
+    end where it did. Each state is written once, under its own step's name (the name used to repeat, one write
+    per target), and every step before t_end has its snapshot, holding that step's time."""
+    from pgamr_jax import io as pio
+    from pgamr_jax import runner
+
+    jax.config.update("jax_enable_x64", True)
+    written = []
+    real_write = pio.write_snapshot
+
+    def recording_write(path, snap):
+        written.append(path.name)
+        real_write(path, snap)
+
+    monkeypatch.setattr(pio, "write_snapshot", recording_write)
+    cfg = load_config("sod", ["grid.n=[50]", "time.t_end=0.02", "output.every=0.001"])
+    result = runner.run(cfg, snapshot_dir=tmp_path / "snapshots")
+    assert result.failure is None and result.time == 0.02
+    assert 2 <= result.steps < 20  # dt > every: each step overshoots at least one target
+    assert len(written) == len(set(written)), written
+    assert written == [f"snap_{k:06d}.h5" for k in range(1, result.steps)]
+    times = [read_snapshot(tmp_path / "snapshots" / name).time for name in written]
+    assert 0.0 < times[0] and bool(np.all(np.diff(times) > 0)) and times[-1] < 0.02
+
+
 # --------------------------------------------------------------------------------------------
 # 5b. errors in their class: the output directory before any compile; XLA runtime errors apart
 # --------------------------------------------------------------------------------------------
@@ -506,6 +533,72 @@ def test_value_error_from_inside_the_run_is_not_bad_input(tmp_path, monkeypatch)
     monkeypatch.setattr(driver, "compile_lowered", _raise_in_compile(ValueError("a shape the code got wrong")))
     with pytest.raises(ValueError, match="a shape the code got wrong"):
         cli.main(["run", "sod", "--out", str(tmp_path / "out"), "--set", "grid.n=[50]", "--quiet"])
+
+
+def test_exit_codes_follow_the_error_class_not_where_it_is_raised(tmp_path, monkeypatch):
+    """An `InputError` is bad input (2) even when raised from inside `driver.simulate`, and a plain ValueError
+    raised while building the problem (before the run) is a bug that keeps its traceback: the class decides."""
+    from pgamr_jax import driver
+    from pgamr_jax.runner import loop
+
+    argv = ["run", "sod", "--out", str(tmp_path / "out"), "--set", "grid.n=[50]", "--quiet"]
+    with monkeypatch.context() as m:
+        m.setattr(driver, "compile_lowered", _raise_in_compile(InputError("time.dt: a check made in the run")))
+        rc, stdout, stderr = run_main(argv)
+    assert rc == cli.EXIT_BAD_INPUT == 2 and stdout == ""
+    assert one_line(stderr) == "pgamr: time.dt: a check made in the run"
+
+    def bad_build(cfg):
+        raise ValueError("a bug while building")
+
+    monkeypatch.setattr(loop, "build", bad_build)
+    with pytest.raises(ValueError, match="a bug while building"):
+        cli.main(argv)
+
+
+def _raise_in_calibration(error):
+    def run_calibration(*args, **kwargs):
+        raise error
+
+    return run_calibration
+
+
+@pytest.mark.parametrize(
+    "error, code, text",
+    [
+        (InputError("restart: a file that does not fit"), 2, "pgamr: restart: a file that does not fit"),
+        (UnphysicalError("calibration: the run at the starting point is not physical"), 3, "not physical"),
+        (jax.errors.JaxRuntimeError("INTERNAL: device lost\nmore"), 4, "XLA runtime error"),
+    ],
+    ids=["input-2", "unphysical-3", "xla-4"],
+)
+def test_calibrate_exit_codes_by_class(tmp_path, monkeypatch, error, code, text):
+    """`pgamr calibrate`: an `InputError` exits 2, the guard's finding (`UnphysicalError`) 3, an XLA runtime
+    error 4, each with one line; nothing is compiled (the calibration is replaced by a raiser)."""
+    from pgamr_jax import calibrate
+
+    monkeypatch.setattr(calibrate, "run_calibration", _raise_in_calibration(error))
+    rc, stdout, stderr = run_main(["calibrate", "calibrate_sod", "--out", str(tmp_path / "out"), "--quiet"])
+    assert rc == code and stdout == ""
+    assert text in one_line(stderr)
+
+
+def test_calibrate_runtime_error_that_is_not_the_guards_is_not_exit_3(tmp_path, monkeypatch):
+    """A RuntimeError of no known class (a bug, or jax's own) is not taken for an unphysical run: it propagates."""
+    from pgamr_jax import calibrate
+
+    monkeypatch.setattr(calibrate, "run_calibration", _raise_in_calibration(RuntimeError("not the guard")))
+    with pytest.raises(RuntimeError, match="not the guard"):
+        cli.main(["calibrate", "calibrate_sod", "--out", str(tmp_path / "out"), "--quiet"])
+
+
+def test_a_calibration_with_no_physical_iteration_raises_the_guards_class():
+    """The calibration's own unphysical stops raise `UnphysicalError` (what the CLI maps to exit 3)."""
+    from pgamr_jax.calibrate import History
+
+    history = History(("c_q",), loss=[1.0], ok=[False])
+    with pytest.raises(UnphysicalError, match="no iteration had a physical run"):
+        _ = history.best
 
 
 # --------------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 from .. import io
 from ..config import Config
 from ..driver import Carry, RunTimings, failure_message, levels_of, simulate
+from ..errors import InputError
 from ..hierarchy import Levels
 from ..precision_check import CURE, warn_if_unresolved
 from ..state import State
@@ -19,7 +20,7 @@ from .problem import Problem, build, dtype_of, positivity_advice
 from .result import Result
 
 
-class RestartError(ValueError):
+class RestartError(InputError):
     """A restart file that does not fit the config (other scene, geometry or grid) or lacks the solver state."""
 
 
@@ -78,12 +79,14 @@ def run(
             bar_format="{l_bar}{bar}| t = {n:.4g}/{total:.4g} [{elapsed}<{remaining}]",
         )
     every = cfg.output.every if snapshot_dir is not None else None
+    written = {step0}  # a CFL step can overshoot several `every` targets: the segments after it end where it did
 
     def on_segment(c: Carry):
         if bar is not None:
             bar.n = float(c.t)
             bar.refresh()
-        if every is not None and bool(c.status.ok) and float(c.t) < cfg.time.t_end:
+        if every is not None and bool(c.status.ok) and float(c.t) < cfg.time.t_end and int(c.step) not in written:
+            written.add(int(c.step))
             snap = Result(problem, gathered(c), RunTimings(0.0, 0.0), None).snapshot()
             if jax.process_index() == 0:
                 io.write_snapshot(Path(snapshot_dir) / f"snap_{int(c.step):06d}.h5", snap)
@@ -122,7 +125,8 @@ def gathered(carry: Carry) -> Carry:
 
 
 def check_fixed_dt(problem: Problem, state: State | Levels) -> None:
-    """Refuse a fixed dt that moves particles a cell or more in the first step (bad input, not a failed run)."""
+    """Refuse a fixed dt that moves particles a cell or more in the first step: `InputError` (bad input, not a
+    failed run)."""
     dt = problem.time.dt
     if dt is None:
         return
@@ -131,7 +135,7 @@ def check_fixed_dt(problem: Problem, state: State | Levels) -> None:
         cells = float(dt / sub / solver.geometry.stable_dt(st.velocity(), still))
         if cells >= 1.0:
             where = f" on level {k}" if len(problem.levels) > 1 else ""
-            raise ValueError(
+            raise InputError(
                 f"time.dt: {dt:g} moves particles {cells:.3g} cells in the first step{where}; it must be < 1 cell "
                 f"(dt < {dt / cells:.3g})"
             )
