@@ -376,18 +376,22 @@ RANDOM_RIEMANN = [
 """A Riemann problem drawn at random: a light gas hit by a heavy one at 213 times its pressure."""
 
 
-def test_a_step_the_cfl_limit_cannot_foresee_is_retried(tmp_path):
+@pytest.mark.parametrize("limiter", ["bounded", "positive"])
+def test_a_step_the_cfl_limit_cannot_foresee_is_retried(tmp_path, limiter):
     """The acoustic limit of the initial state does not see the first stage's acceleration of the light gas:
     the first step at the CFL dt would move a particle a cell or more. It is retried with dt halved and the run
-    reaches t_end; summary.json counts the retried step."""
+    reaches t_end with rho > 0 and p >= 0, with either positivity limiter; summary.json counts the retried step."""
     out = tmp_path / "out"
-    rc, stdout, stderr = run_main(["run", "sod", *RANDOM_RIEMANN, "--out", str(out), "--quiet"])
+    argv = ["run", "sod", *RANDOM_RIEMANN, "--set", f"numerics.limiter={limiter}", "--out", str(out), "--quiet"]
+    rc, stdout, stderr = run_main(argv)
     assert rc == 0, stderr
     assert one_line(stdout).startswith("riemann: t = 0.0419 in ")
     s = read_summary(out)
     assert s["status"] == "ok" and s["t_end"] == 0.0419
     assert s["retried_steps"] >= 1 and s["retries"] >= s["retried_steps"]
     assert s["max_displacement_cells"] < 1.0
+    final = read_snapshot(out / "final.h5").levels[0]
+    assert np.all(final.rho > 0) and np.all(final.p >= 0)
 
 
 def _entropy_wave_file(path, **time):

@@ -9,9 +9,13 @@ import numpy as np
 import pytest
 
 from pgamr_jax import load_config, runner
+from pgamr_jax.hierarchy import TwoLevel, block_axes
+from pgamr_jax.physics import Params
 from pgamr_jax.remeshing import PositiveRemesher
 from pgamr_jax.remeshing.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
 from pgamr_jax.runner import build, run
+from pgamr_jax.state import State
+from pgamr_jax.xla_options import compile_lowered
 
 
 def _particles(shape, seed):
@@ -201,14 +205,54 @@ def test_repair_dependence_stays_within_its_radius():
     assert np.max(jac[dist == 6]) > 0.0
 
 
-def test_step_radius_counts_the_repair():
-    """Every remesh of a step with a repairing remesher widens the step's dependence by REPAIR_RADIUS: RK2 has
-    two (stage 2 and the end), so 10 + 2 (limiter) + 2 * 8 = 28 cells; without the repair 12."""
-    solver = build(load_config("entropy_wave", ["grid.n=[64]", 'numerics.limiter="positive"'])).solver
+@pytest.fixture(scope="module")
+def positive_step_dependence():
+    """The positive remesher's solver (RK2, periodic, 80 cells), and the largest |d(new) / d(old)| of one step per
+    (output cell, input cell) with their periodic distance, at a state where the repair acts: a third of the
+    particles light (rho = 1e-3) and a third nearly cold (p = 1e-6) among heavy hot ones, in slow flow."""
+    n = 80
+    solver = build(load_config("entropy_wave", [f"grid.n=[{n}]", 'numerics.limiter="positive"'])).solver
+    params = Params.make(1.4, 1.0, 0.5, 0.5, 2.0, dtype=jnp.float64)
+    rng = np.random.default_rng(1)
+    rho = np.where(rng.random(n) < 0.3, 1e-3, 1.0 + rng.random(n))
+    u = 0.5 * (rng.random((1, n)) - 0.5)
+    p = np.where(rng.random(n) < 0.3, 1e-6, 0.1 + 10.0 * rng.random(n))
+    s0 = State.from_primitives(params, jnp.asarray(rho), jnp.asarray(u), jnp.asarray(p))
+    dt = 0.9 * float(solver.stable_dt(params, s0))
+
+    def step(x):
+        new = solver.step(params, State(x[0], x[1:2], x[2]), 0.0, dt)[0]
+        return jnp.stack([new.rho, new.mom[0], new.ener])
+
+    x0 = jnp.stack([s0.rho, s0.mom[0], s0.ener])
+    jac = compile_lowered(jax.jit(jax.jacfwd(step)).lower(x0))(x0)
+    jac = np.abs(np.asarray(jac)).max(axis=(0, 2))
+    i = np.arange(n)
+    dist = np.minimum(np.abs(i[:, None] - i[None, :]), n - np.abs(i[:, None] - i[None, :]))
+    return solver, jac, dist
+
+
+def test_positive_step_dependence_stays_within_the_zone2_width(positive_step_dependence):
+    """One step with the positive remesher depends on old values no farther than `step_radius`, the width that a
+    fine block with this remesher gives its zone 2 (checked here on the fine level of such a block): the
+    structural zeros of the Jacobian beyond it are what make zone 1 independent of the ghosts."""
+    solver, jac, dist = positive_step_dependence
+    two = TwoLevel.build(solver, block_axes(solver.geometry, (0.25, 0.75), 2))
+    assert two.zone2_width == two.fine.step_radius == solver.step_radius
+    assert np.all(np.isfinite(jac))
+    assert np.all(jac[dist > solver.step_radius] == 0.0)
+
+
+def test_step_radius_counts_the_repair(positive_step_dependence):
+    """The repair widens the step's dependence: the measured reach of one step exceeds the radius the same
+    step would have without the repair, so `step_radius` must count REPAIR_RADIUS per remesh (RK2 has two: stage
+    2 and the end) to bound it; and it does bound it (previous test)."""
+    solver, jac, dist = positive_step_dependence
     assert solver.remesher.repair_radius == REPAIR_RADIUS
-    assert solver.step_radius == 28
     plain = eqx.tree_at(lambda s: s.remesher, solver, PositiveRemesher(repair_particles=False))
-    assert plain.step_radius == 12
+    reach = int(dist[jac > 0.0].max())
+    assert plain.step_radius < reach <= solver.step_radius
+    assert solver.step_radius == plain.step_radius + 2 * REPAIR_RADIUS
 
 
 def test_repair_is_bitwise_symmetric_about_the_diagonal():
