@@ -155,6 +155,34 @@ def test_limited_remesh_has_finite_gradients_at_rest_and_at_the_edges():
     assert bool(jnp.all(jnp.isfinite(g_lam))) and bool(jnp.all(jnp.isfinite(g_u)))
 
 
+def test_limited_remesh_gradient_matches_central_differences():
+    """The finite gradients of the test above are also right: along random directions in lam and in the remeshed
+    quantities, jax.grad agrees with central differences. In lam the function is only C1 where particles sit at
+    rest (M'4's second derivative jumps at integer arguments), so the central difference has an O(h) error: at
+    h = 1e-6 it stays below 1e-6 relative. In the quantities the remesh is smooth here (the limiter's active set
+    does not change within h), so h = 1e-5 leaves only round-off, bounded by 1e-8 relative."""
+    n = 24
+    x = jnp.arange(n, dtype=jnp.float64)
+    u = jnp.stack([jnp.where(x < 12, 1.0, 1e-3), jnp.zeros(n), jnp.where(x < 12, 1.0, 1e-9)])
+    lam = jnp.where((x > 8) & (x < 16), 0.3, 0.0)[None]
+
+    def total(lam, u):
+        return jnp.sum(positive_remesh(lam, u, 1, kernel=MPrime4(), base=CubicBSpline()) ** 2)
+
+    f = jax.jit(total)
+    g_lam, g_u = jax.jit(jax.grad(total, argnums=(0, 1)))(lam, u)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        d_lam = jnp.asarray(rng.normal(size=lam.shape))
+        d_u = jnp.asarray(rng.normal(size=u.shape)) * jnp.abs(u)  # relative perturbations: 1e-9 stays positive
+        h = 1e-6
+        fd = (float(f(lam + h * d_lam, u)) - float(f(lam - h * d_lam, u))) / (2 * h)
+        assert fd == pytest.approx(float(jnp.sum(g_lam * d_lam)), rel=1e-6)
+        h = 1e-5
+        fd = (float(f(lam, u + h * d_u)) - float(f(lam, u - h * d_u))) / (2 * h)
+        assert fd == pytest.approx(float(jnp.sum(g_u * d_u)), rel=1e-8)
+
+
 def test_two_level_directional_derivative_matches_central_differences():
     """Through the hierarchy (radial Noh, 32 coarse cells, a fine block r < 0.5 at ratio 4 in r and t): the
     forward-mode derivative along (1, 1, 1, 1) in (c_q, c_l, g1, g2) against central differences (measured

@@ -30,14 +30,24 @@ def test_sod_reaches_t_end_exactly():
     assert carry.status.ok
 
 
+ENTROPY_WAVE_L1_512 = 1.15e-5
+"""Bound on L1(rho) of the entropy wave at N = 512 (t = 1, cfl 0.4): 5 % above what this set-up gives (the same
+for RK2 and RK4: u and p are constant, so the error is the remeshing's alone). The run is deterministic, so the
+margin only covers round-off across compilers and platforms, orders of magnitude smaller; an error constant that
+grows by 5 % with the order kept (more remeshes per unit time from a wrong CFL limit, a kernel with a larger
+error constant) fails here although it passes the order test."""
+
+
 @pytest.mark.parametrize("scheme", ["rk2", "rk4"])
 def test_entropy_wave_second_order(scheme):
-    """Density sine carried at constant u, p: fitted order over N = 64..512 >= 1.9 (measured 2.00)."""
+    """Density sine carried at constant u, p: fitted order over N = 64..512 >= 1.9, and the error at N = 512 below
+    ENTROPY_WAVE_L1_512 (the order alone does not see a larger error constant)."""
     wave = EntropyWave()
     ns = (64, 128, 256, 512)
     kw = {"scheme": RK4} if scheme == "rk4" else {}
     errs = [l1_rho(wave, *run_scene(wave, (n,), (0.0,), (1.0,), 1.0, cfl=0.4, **kw)[:2]) for n in ns]
     assert convergence_order(np.asarray(ns), np.asarray(errs)) >= 1.9, errs
+    assert errs[-1] <= ENTROPY_WAVE_L1_512, errs
 
 
 def test_failure_is_reported_not_nan():

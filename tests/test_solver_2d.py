@@ -51,9 +51,17 @@ def test_riemann2d_symmetric_about_diagonal():
     assert diagonal_asymmetry(np.asarray(carry.state.rho)) <= 1e-10
 
 
+VORTEX_L1_128 = 1.44e-4
+"""Bound on L1(rho) of the isentropic vortex at 128^2 (t = 2, cfl 0.4): 5 % above what this set-up gives. The run
+is deterministic, so the margin only covers round-off across compilers and platforms, orders of magnitude
+smaller; an error constant grown by 5 % with the order kept fails here although it passes the order test."""
+
+
 def test_isentropic_vortex_second_order():
-    """Vortex carried across the periodic box to t = 2: fitted order over 32, 64, 128 >= 1.8 (measured 1.93)."""
+    """Vortex carried across the periodic box to t = 2: fitted order over 32, 64, 128 >= 1.8, and the error at
+    128^2 below VORTEX_L1_128 (the order alone does not see a larger error constant)."""
     vortex = IsentropicVortex()
     ns = (32, 64, 128)
     errs = [l1_rho(vortex, *run_scene(vortex, (n, n), (-5.0, -5.0), (5.0, 5.0), 2.0, cfl=0.4)[:2]) for n in ns]
     assert convergence_order(np.asarray(ns), np.asarray(errs)) >= 1.8, errs
+    assert errs[-1] <= VORTEX_L1_128, errs

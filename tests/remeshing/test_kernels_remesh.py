@@ -78,6 +78,27 @@ def test_remesh_gradient_is_finite():
     assert bool(jnp.all(jnp.isfinite(g)))
 
 
+def test_remesh_gradient_matches_central_differences():
+    """The gradient of the test above, and one in the remeshed quantity, agree with central differences along
+    random directions: with |lam| < 1 off the kernel's breakpoints the remesh is a polynomial in lam within h,
+    so h = 1e-6 leaves an O(h^2) error below round-off, bounded by 1e-8 relative."""
+    lam = jnp.linspace(-0.9, 0.9, 12)[None]
+    q = jnp.linspace(1.0, 2.0, 12)
+
+    def f(lam, q):
+        return jnp.sum(remesh(K, lam, q) ** 2)
+
+    g_lam, g_q = jax.grad(f, argnums=(0, 1))(lam, q)
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(3):
+        d_lam, d_q = jnp.asarray(rng.normal(size=lam.shape)), jnp.asarray(rng.normal(size=q.shape))
+        fd_lam = (float(f(lam + h * d_lam, q)) - float(f(lam - h * d_lam, q))) / (2 * h)
+        fd_q = (float(f(lam, q + h * d_q)) - float(f(lam, q - h * d_q))) / (2 * h)
+        assert fd_lam == pytest.approx(float(jnp.sum(g_lam * d_lam)), rel=1e-8)
+        assert fd_q == pytest.approx(float(jnp.sum(g_q * d_q)), rel=1e-8)
+
+
 def test_computed_apart_is_fn_and_keeps_a_nan_input_loud():
     """computed_apart(fn, ...) gives fn's values (same pytree, None leaves included) and its gradient; with a NaN
     in the probed element every float output is NaN (the branch that is not fn), so the guard still sees it."""

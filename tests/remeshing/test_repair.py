@@ -170,13 +170,19 @@ def test_gradient_through_steps_with_the_repair_matches_finite_differences():
     assert abs(float(jax.grad(f)(1.0)) - fd) <= 1e-6 * abs(fd)
 
 
-def test_gradient_through_the_bounded_remesh_is_finite():
+def test_gradient_through_the_bounded_remesh_is_finite_and_near_central_differences():
     """The local bounds make discrete choices that round-off can flip differently in the compiled forward and
     gradient programs (a stage density 33 % apart between eager and compiled evaluation, measured), so their
     gradients are those of a nearby branch: here 0.9 % (bounded_mapped) and 1.9 % (bounded) off central
     differences, up to 30 % with the hat base alone (measured). They are finite: the flux correction's quotients
-    gave NaN gradients before they divided by where(used, x, 1)."""
-    assert np.isfinite(float(jax.grad(_two_leblanc_steps("bounded_mapped"))(1.0)))
+    gave NaN gradients before they divided by where(used, x, 1). And within 5 % of central differences, which
+    still catches a wrong sign, a dropped term or a gradient cut off at the limiter."""
+    f = _two_leblanc_steps("bounded_mapped")
+    grad = float(jax.grad(f)(1.0))
+    assert np.isfinite(grad)
+    h = 1e-5
+    fd = (float(f(1.0 + h)) - float(f(1.0 - h))) / (2 * h)
+    assert abs(grad - fd) <= 0.05 * abs(fd)
 
 
 def test_repair_dependence_stays_within_its_radius():
