@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from pgamr_jax import load_config, runner
-from pgamr_jax.hierarchy import TwoLevel, block_axes
+from pgamr_jax.boundary import GridFields
+from pgamr_jax.hierarchy import CoarseFill, TwoLevel, block_axes
 from pgamr_jax.physics import Params
 from pgamr_jax.remeshing import PositiveRemesher
 from pgamr_jax.remeshing.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
@@ -211,19 +212,32 @@ def test_repair_dependence_stays_within_its_radius():
     assert np.max(jac[dist == 6]) > 0.0
 
 
-@pytest.fixture(scope="module")
-def positive_step_dependence():
-    """The positive remesher's solver (RK2, periodic, 80 cells), and the largest |d(new) / d(old)| of one step per
-    (output cell, input cell) with their periodic distance, at a state where the repair acts: a third of the
-    particles light (rho = 1e-3) and a third nearly cold (p = 1e-6) among heavy hot ones, in slow flow."""
-    n = 80
-    solver = build(load_config("entropy_wave", [f"grid.n=[{n}]", 'numerics.limiter="positive"'])).solver
-    params = Params.make(1.4, 1.0, 0.5, 0.5, 2.0, dtype=jnp.float64)
-    rng = np.random.default_rng(1)
+def _positive_solver(n: int):
+    return build(load_config("entropy_wave", [f"grid.n=[{n}]", 'numerics.limiter="positive"'])).solver
+
+
+def _repair_params() -> Params:
+    """Viscosity and heat flux on, so that every operator of the step has its full radius."""
+    return Params.make(1.4, 1.0, 0.5, 0.5, 2.0, dtype=jnp.float64)
+
+
+def _state_the_repair_acts_on(params: Params, n: int, seed: int) -> State:
+    """A third of the particles light (rho = 1e-3) and a third nearly cold (p = 1e-6) among heavy hot ones, in
+    slow flow: the update leaves some below the internal-energy floor, and the repair acts."""
+    rng = np.random.default_rng(seed)
     rho = np.where(rng.random(n) < 0.3, 1e-3, 1.0 + rng.random(n))
     u = 0.5 * (rng.random((1, n)) - 0.5)
     p = np.where(rng.random(n) < 0.3, 1e-6, 0.1 + 10.0 * rng.random(n))
-    s0 = State.from_primitives(params, jnp.asarray(rho), jnp.asarray(u), jnp.asarray(p))
+    return State.from_primitives(params, jnp.asarray(rho), jnp.asarray(u), jnp.asarray(p))
+
+
+@pytest.fixture(scope="module")
+def positive_step_dependence():
+    """The positive remesher's solver (RK2, periodic, 80 cells), and the largest |d(new) / d(old)| of one step per
+    (output cell, input cell) with their periodic distance, at a state where the repair acts."""
+    n = 80
+    solver, params = _positive_solver(n), _repair_params()
+    s0 = _state_the_repair_acts_on(params, n, 1)
     dt = 0.9 * float(solver.stable_dt(params, s0))
 
     def step(x):
@@ -259,6 +273,37 @@ def test_step_radius_counts_the_repair(positive_step_dependence):
     reach = int(dist[jac > 0.0].max())
     assert plain.step_radius < reach <= solver.step_radius
     assert solver.step_radius == plain.step_radius + 2 * REPAIR_RADIUS
+
+
+def test_positive_zone1_does_not_see_the_ghosts_and_zone2_needs_the_repairs_share():
+    """A fine block (ratio 2) with the positive remesher: after one fine sub-step from a state where the repair
+    acts, the cells that depend on the ghost layers (the coarse level's prolonged data) all lie in the derived
+    zone 2, so zone 1 sees block data only; and some lie deeper than the width zone 2 would have without the
+    repair's share, so that share is load-bearing."""
+    coarse = _positive_solver(80)
+    two = TwoLevel.build(coarse, block_axes(coarse.geometry, (0.25, 0.75), 2))
+    params, n = _repair_params(), two.fine.geometry.shape[0]
+    fine = _state_the_repair_acts_on(params, n, 2)
+    ghosts = two.prolongate(params, _state_the_repair_acts_on(params, 80, 3), 0.0)
+    dt = 0.9 * float(two.fine.stable_dt(params, fine))
+
+    def fine_after(data: GridFields):
+        fill = CoarseFill(data, data, jnp.zeros(()), jnp.ones(()))
+        solver = eqx.tree_at(lambda s: s.boundaries, two.fine, ((fill, fill),))
+        new = solver.step(params, fine, 0.0, dt)[0]
+        return jnp.stack([new.rho, new.mom[0], new.ener])
+
+    jac = compile_lowered(jax.jit(jax.jacfwd(fine_after)).lower(ghosts))(ghosts)
+    seen = np.zeros(n, bool)
+    for j in jax.tree.leaves(jac):  # (quantity, fine cell, *ghost-data shape)
+        j = np.abs(np.asarray(j))
+        seen |= j.reshape(j.shape[0], n, -1).max(axis=(0, 2)) > 0.0
+    depth = np.minimum(np.arange(n), n - 1 - np.arange(n))  # cells from the block's edge
+    assert seen.any()
+    assert np.all(np.asarray(two.zone2)[seen])
+    assert np.all(depth[seen] < two.zone2_width)
+    without_repair = eqx.tree_at(lambda s: s.remesher, two.fine, PositiveRemesher(repair_particles=False))
+    assert depth[seen].max() >= without_repair.step_radius
 
 
 def test_repair_is_bitwise_symmetric_about_the_diagonal():
