@@ -85,11 +85,14 @@ def test_wave_extent_bounds_the_disturbed_region(index):
 
 
 def test_random_riemann_problems_stay_positive_and_near_the_exact_solution():
-    """The study's first four problems at N = 100 with the positive limiter: each reaches its time (the fastest
-    wave travelled REACH) with rho > 0 and p >= 0, and L1(rho) is at most 5 % of the exact density range (a bound
-    above the worst of the study's 300, benchmarks/results/riemann_fuzz-2026-12-21.json, with a margin for
-    round-off across machines). Only the first run compiles."""
-    cases = random_riemann(SEED, 4)
+    """Five of the study's problems at N = 100 with the positive limiter: its first four, and problem 41 (a warm
+    gas moving away from a dense one at 1/8000 of its pressure), which goes unphysical in the first step without
+    the particle repair. Each reaches its time (the fastest wave travelled REACH) with rho > 0 and p >= 0, and
+    L1(rho) is at most 5 % of the exact density range (a bound above the worst of the study's 300,
+    benchmarks/results/riemann_fuzz-2026-12-21.json, with a margin for round-off across machines). Only the first
+    run compiles."""
+    drawn = random_riemann(SEED, 42)
+    cases = [drawn[k] for k in (0, 1, 2, 3, 41)]
     first = run_case(cases[0])
     with compilations() as n:
         rest = [run_case(c) for c in cases[1:]]
