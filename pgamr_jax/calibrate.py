@@ -28,6 +28,7 @@ import optax
 from .config import CalibrateConfig, Config, ConfigError, config_to_toml, load_config, load_config_text
 from .config.calibrate import ReferenceRun
 from .driver import levels_of
+from .errors import UnphysicalError
 from .geometry import Cartesian, Polar, Radial
 from .geometry.base import AbstractGeometry
 from .gradients import DensityL1, PrimitiveInitial, RunLoss
@@ -274,7 +275,7 @@ class History:
         """Index of the lowest loss among the accepted iterations."""
         good = [i for i, ok in enumerate(self.ok) if ok]
         if not good:
-            raise RuntimeError("calibration: no iteration had a physical run")
+            raise UnphysicalError("calibration: no iteration had a physical run")
         return min(good, key=lambda i: self.loss[i])
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -339,7 +340,7 @@ def calibrate(
         if good:
             prev = (z, state, g_z)
         elif prev is None:
-            raise RuntimeError("calibration: the run at the starting point is not physical")
+            raise UnphysicalError("calibration: the run at the starting point is not physical")
         else:  # reject: back to the last accepted point, with half the step
             scale *= 0.5
         z, state, g_z = prev
