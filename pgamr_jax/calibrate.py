@@ -29,7 +29,6 @@ from .config import CalibrateConfig, Config, ConfigError, config_to_toml, load_c
 from .config.calibrate import ReferenceRun
 from .driver import levels_of
 from .errors import UnphysicalError
-from .geometry import Cartesian, Polar, Radial
 from .geometry.base import AbstractGeometry
 from .gradients import DensityL1, PrimitiveInitial, RunLoss
 from .physics import Params
@@ -58,17 +57,6 @@ def with_values(params: Params, values: dict) -> Params:
     return eqx.tree_at(lambda p: [getattr(p, n) for n in names], params, [values[n] for n in names])
 
 
-def _logical_axes(geo: AbstractGeometry) -> tuple[tuple[float, float, int], ...]:
-    """(lo, hi, cells) of each logical axis."""
-    if isinstance(geo, Cartesian):
-        return tuple(zip(geo.lo, geo.hi, geo.n, strict=True))
-    if isinstance(geo, Radial):
-        return ((0.0, geo.r_max, geo.n),)
-    if isinstance(geo, Polar):
-        return ((0.0, geo.r_max, geo.n_r), (0.0, 2.0 * math.pi, geo.n_theta))
-    raise ConfigError(f"calibrate.reference: geometry {geo.name} has no averaging onto a coarser grid")
-
-
 def _whole(x: float, what: str) -> int:
     k = round(x)
     if k < 0 or not math.isclose(x, k, rel_tol=1e-9, abs_tol=1e-9):
@@ -82,12 +70,12 @@ def conservative_average(rho: np.ndarray, fine: AbstractGeometry, coarse: Abstra
     spacings on every axis, and (`domain`) the same domain, else only coarse cell faces on fine ones. Raises a
     one-line ConfigError naming what does not match."""
     if type(fine) is not type(coarse) or fine.name != coarse.name or getattr(fine, "k", 0) != getattr(coarse, "k", 0):
-        name = coarse.name + (f" k = {coarse.k}" if isinstance(coarse, Radial) else "")
-        ref = fine.name + (f" k = {fine.k}" if isinstance(fine, Radial) else "")
+        name = coarse.name + (f" k = {coarse.k}" if hasattr(coarse, "k") else "")
+        ref = fine.name + (f" k = {fine.k}" if hasattr(fine, "k") else "")
         raise ConfigError(f"calibrate.reference: geometry {ref} differs from the run's {name}")
     mass = np.asarray(fine.volumes(0)) * np.asarray(rho)
     vol = np.broadcast_to(np.asarray(fine.volumes(0)), mass.shape)
-    for axis, ((lo, hi, n), (flo, fhi, fn)) in enumerate(zip(_logical_axes(coarse), _logical_axes(fine), strict=True)):
+    for axis, ((lo, hi, n), (flo, fhi, fn)) in enumerate(zip(coarse.logical_axes, fine.logical_axes, strict=True)):
         if domain and not (math.isclose(lo, flo, abs_tol=1e-12) and math.isclose(hi, fhi, abs_tol=1e-12)):
             raise ConfigError(
                 f"calibrate.reference: domain [{flo:.6g}, {fhi:.6g}] on axis {axis} differs from the run's "

@@ -97,6 +97,11 @@ class AbstractGeometry(eqx.Module):
 
     @property
     @abc.abstractmethod
+    def logical_axes(self) -> tuple[tuple[float, float, int], ...]:
+        """(lo, hi, n) of every logical axis, in array order: how two grids of one geometry nest."""
+
+    @property
+    @abc.abstractmethod
     def block_box(self) -> tuple[tuple[float, float, int], ...]:
         """(lo, hi, n) of the axes along which `refinement.extent` places a fine block (`hierarchy.block_cells`):
         every axis of a box, the radial axis (0, r_max, n_r) of a disc."""

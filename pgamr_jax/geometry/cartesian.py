@@ -65,6 +65,10 @@ class Cartesian(AbstractGeometry):
         return j, x[:, j], f"y = {y[0, j]:.4g}"
 
     @property
+    def logical_axes(self):
+        return tuple(zip(self.lo, self.hi, self.n, strict=True))
+
+    @property
     def block_box(self):
         return tuple(zip(self.lo, self.hi, self.n, strict=True))
 

@@ -107,6 +107,10 @@ class Polar(AbstractGeometry):
         return 0, np.hypot(x[:, 0], y[:, 0]), "r (along the first theta column)"
 
     @property
+    def logical_axes(self):
+        return ((0.0, self.r_max, self.n_r), (0.0, 2.0 * math.pi, self.n_theta))
+
+    @property
     def block_box(self):
         return ((0.0, self.r_max, self.n_r),)
 

@@ -73,6 +73,10 @@ class Radial(AbstractGeometry):
         raise ValueError("radial1d is one-dimensional: it has no density map")
 
     @property
+    def logical_axes(self):
+        return ((0.0, self.r_max, self.n),)
+
+    @property
     def block_box(self):
         return ((0.0, self.r_max, self.n),)
 
