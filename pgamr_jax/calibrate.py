@@ -22,7 +22,7 @@ import optax
 
 from .config import CalibrateConfig, Config, ConfigError, load_config
 from .driver import levels_of
-from .gradients import DensityL1, PrimitiveInitial, RunLoss
+from .gradients import DensityL1, PrimitiveInitial, RunLoss, segment_checkpoints
 from .physics import Params
 from .precision_check import warn_if_unresolved
 from .runner import Problem, build
@@ -78,11 +78,19 @@ def density_metric(problem: Problem, kind: str = "l1_rho") -> DensityL1:
 
 
 def problem_loss(problem: Problem, kind: str = "l1_rho", segment: int | None = None) -> RunLoss:
-    """loss(params) -> (scalar, carry) for a built fixed-dt problem."""
-    if problem.time.dt is None:
-        raise ConfigError("time.cfl: a differentiable run needs a fixed time.dt (the step count must be static)")
+    """loss(params) -> (scalar, carry) for a built problem (fixed dt or CFL). `segment`: keep as many states as
+    checkpointed segments of that many steps would (`gradients.segment_checkpoints`). A CFL run's step count is
+    not known before it runs: it is taken as twice the steps of the first step's dt (flows speed up; the
+    checkpoints only set how much reverse mode recomputes, never the result)."""
+    tc = problem.time
+    if tc.dt is not None:
+        n_steps = tc.fixed_steps()
+    else:
+        first_dt = tc.cfl * float(problem.solver.stable_dt(problem.params, problem.initial))
+        n_steps = min(tc.max_steps, 2 * math.ceil(tc.t_end / first_dt))
+    checkpoints = segment_checkpoints(n_steps, segment) or (n_steps if tc.dt is None else None)
     initial = PrimitiveInitial.of(problem.initial, problem.params)
-    return RunLoss(problem.solver, initial, density_metric(problem, kind), problem.time, segment)
+    return RunLoss(problem.solver, initial, density_metric(problem, kind), problem.time, checkpoints)
 
 
 class Term(eqx.Module):

@@ -1,7 +1,10 @@
 """The compiled time loop and the unphysical-state guard.
 
-A run is a few jit-compiled segments (for progress and snapshots); inside a segment the steps are a
-`lax.scan` (fixed dt) or a `lax.while_loop` (dt from the CFL number), never a Python call per step. After every
+A run is a few jit-compiled segments (for progress and snapshots); inside a segment the steps are one loop,
+`advance`, never a Python call per step. Fixed dt and CFL dt are two step-size rules of that loop
+(`TimeControl.step_size`), and the loop is equinox's while loop with a kind per use: a plain while loop for
+forward runs, a checkpointed one for reverse-mode gradients (calibration), so production runs and gradients go
+through the same code in both modes. After every
 step a guard checks the new state: the first step that produces rho <= 0, p < 0, a non-finite value, a particle
 moving one cell or more, or a non-positive particle volume is recorded (step, time, cell, what) and the state of
 the step before is kept, so the driver can stop with a clear message and the last good state.
@@ -17,8 +20,10 @@ expansion into near vacuum): the retry covers that. The retries are counted in t
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import equinox as eqx
+import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -174,8 +179,9 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, 
 class TimeControl(eqx.Module):
     """Fixed dt, or dt = cfl * acoustic limit; `t_end` is reached exactly (the last step is shortened).
 
-    `max_halvings`: in CFL mode, how many times a rejected step is retried with dt halved before the run stops
-    (dt can shrink by 2^max_halvings for one step; the next step starts again from the CFL limit).
+    The two are step-size rules of one loop (`advance`, through `step_size`). `max_halvings`: in CFL mode, how
+    many times a rejected step is retried with dt halved before the run stops (dt can shrink by 2^max_halvings for
+    one step; the next step starts again from the CFL limit). `max_steps` bounds the steps of a CFL run.
     """
 
     t_end: float = eqx.field(static=True)
@@ -193,57 +199,70 @@ class TimeControl(eqx.Module):
         assert self.dt is not None
         return max(1, math.ceil((self.t_end - t0) / self.dt - 1e-9))
 
+    @property
+    def step_bound(self) -> int:
+        """The most steps a run can take: the fixed-dt step count, or `max_steps` in CFL mode."""
+        return self.fixed_steps() if self.dt is not None else self.max_steps
 
-@eqx.filter_jit
-def advance_fixed(solver: Stepper, params: Params, carry: Carry, k0, n_steps, tc: TimeControl, length: int):
-    """`length` scan steps (global step indices k0 ..); steps at or beyond n_steps do nothing."""
-    dt = tc.dt
-    t_last = tc.t_end
+    def step_size(self, solver: Stepper, params: Params, c: Carry) -> tuple[Array, Array | bool]:
+        """The next try's dt and whether a rejected try may be retried.
 
-    def body(c: Carry, k):
-        dt_k = jnp.where(k == n_steps - 1, t_last - c.t, dt)  # lands exactly on t_end
-        active = (k < n_steps) & c.status.ok
-        nxt = guarded_step(solver, params, c, dt_k)
-        return jax.tree.map(lambda a, b: jnp.where(active, a, b), nxt, c), None
-
-    ks = k0 + jnp.arange(length)
-    carry, _ = jax.lax.scan(body, carry, ks)
-    return carry
-
-
-@eqx.filter_jit
-def advance_fixed_until(solver: Stepper, params: Params, carry: Carry, k_stop, n_steps, tc: TimeControl):
-    """Fixed-dt steps until step k_stop or the first failure (a while loop: nothing is computed after a failure,
-    unlike the scan of `advance_fixed`, which reverse-mode differentiation needs)."""
-
-    def cond(c: Carry):
-        return (c.step < k_stop) & c.status.ok
-
-    def body(c: Carry):
-        dt_k = jnp.where(c.step == n_steps - 1, tc.t_end - c.t, tc.dt)  # lands exactly on t_end
-        return guarded_step(solver, params, c, dt_k)
-
-    return jax.lax.while_loop(cond, body, carry)
+        Fixed dt: step k is at k dt from t = 0 (the last one lands on t_end) and a failure stops the run. CFL:
+        cfl times the acoustic limit of the state at the start of the step (clipped at t_end), halved once per
+        rejected try of this step, retried while fewer than `max_halvings` halvings have been made.
+        """
+        if self.dt is not None:
+            return jnp.where(c.step == self.fixed_steps() - 1, self.t_end - c.t, self.dt), False
+        dt = jnp.minimum(self.cfl * solver.stable_dt(params, c.state), self.t_end - c.t)
+        return jnp.ldexp(dt, -c.halvings), c.halvings < self.max_halvings
 
 
-@eqx.filter_jit
-def advance_cfl(solver: Stepper, params: Params, carry: Carry, t_target, tc: TimeControl, step_cap):
-    """Steps of dt = cfl * acoustic limit until t >= t_target, a failure, or step_cap total steps.
+LoopKind = Literal["lax", "checkpointed"]
 
-    A rejected step is tried again from the same state with dt halved (one loop iteration per try, the count in
-    `c.halvings`), up to `tc.max_halvings` times; then the guard's failure stops the run. Only t_end clips a
-    step, so the segmentation (progress, snapshots) never changes the result.
+
+def advance(
+    solver: Stepper,
+    params: Params,
+    carry: Carry,
+    tc: TimeControl,
+    until_step=None,
+    until_t=None,
+    *,
+    kind: LoopKind = "lax",
+    checkpoints: int | None = None,
+    check=None,
+) -> Carry:
+    """The time loop: guarded steps of `tc.step_size` until the first failure, step `until_step` or time
+    `until_t` (defaults: the end of the run), whichever comes first.
+
+    One loop for every use, equinox's while loop with a `kind` per use: "lax" (a plain while loop; forward runs
+    and forward-mode differentiation) or "checkpointed" (reverse mode, with `checkpoints` stored states, by
+    default one per step of a fixed-dt run). A CFL run is differentiable like a fixed-dt one: its dt depends on
+    the state, so the derivative of dt flows through (the step count is piecewise constant, as in any such run).
+    A rejected CFL try is one iteration (the carry keeps the old state and counts the halving), so a retry needs
+    no inner loop. Only t_end clips a step, so the segmentation (progress, snapshots) never changes the result.
+    `check` replaces the guard's failure test (see `guarded_step`).
     """
+    until_step = tc.step_bound if until_step is None else until_step
+    until_t = tc.t_end if until_t is None and tc.dt is None else until_t
 
     def cond(c: Carry):
-        return (c.t < t_target) & c.status.ok & (c.step < step_cap)
+        go = c.status.ok & (c.step < until_step)
+        return go if until_t is None else go & (c.t < until_t)
 
     def body(c: Carry):
-        dt = jnp.minimum(tc.cfl * solver.stable_dt(params, c.state), tc.t_end - c.t)
-        dt = jnp.ldexp(dt, -c.halvings)
-        return guarded_step(solver, params, c, dt, retry=c.halvings < tc.max_halvings)
+        dt, retry = tc.step_size(solver, params, c)
+        return guarded_step(solver, params, c, dt, check, retry)
 
-    return jax.lax.while_loop(cond, body, carry)
+    if kind == "lax":
+        return eqxi.while_loop(cond, body, carry, kind="lax")
+    if checkpoints is None and tc.dt is not None:
+        checkpoints = tc.step_bound
+    return eqxi.while_loop(cond, body, carry, kind=kind, max_steps=tc.step_bound, checkpoints=checkpoints)
+
+
+advance_jit = eqx.filter_jit(advance)
+"""`advance` compiled as one program (what `simulate` lowers; the stops are traced, so segments reuse it)."""
 
 
 def failure_message(status: Status, shapes: tuple[int, ...] | tuple[tuple[int, ...], ...]) -> str | None:
@@ -293,6 +312,7 @@ def simulate(
     import time
 
     carry = Carry.start(state, t0, step0)
+    dtype = carry.t.dtype
     if tc.dt is not None:
         n_steps = tc.fixed_steps(0.0)
         if every is not None:
@@ -303,19 +323,7 @@ def simulate(
         else:
             length = math.ceil((n_steps - step0) / segments)
             stops = [min(step0 + j * length, n_steps) for j in range(1, segments + 1)]
-        stops = [k for k in stops if k > step0] or [n_steps]
-        k_arg = jnp.asarray(stops[0], jnp.int32)
-        tic = time.perf_counter()
-        compiled = compile_lowered(advance_fixed_until.lower(solver, params, carry, k_arg, n_steps, tc))
-        compile_s = time.perf_counter() - tic
-        tic = time.perf_counter()
-        for k_stop in stops:
-            carry = compiled(solver, params, carry, jnp.asarray(k_stop, jnp.int32), n_steps, tc)
-            jax.block_until_ready(carry)
-            if on_segment is not None:
-                on_segment(carry)
-            if not bool(carry.status.ok):
-                break
+        stops = [(k, None) for k in stops if k > step0] or [(n_steps, None)]
     else:
         if every is not None:
             targets = [j * every for j in range(1, math.ceil(tc.t_end / every - 1e-9) + 1) if j * every > t0]
@@ -324,17 +332,24 @@ def simulate(
                 targets.append(tc.t_end)
         else:
             targets = list(np.linspace(t0, tc.t_end, segments + 1)[1:])
-        dtype = levels_of(state)[0].rho.dtype
-        tic = time.perf_counter()
-        lowered = advance_cfl.lower(solver, params, carry, jnp.asarray(targets[0], dtype), tc, tc.max_steps)
-        compiled = compile_lowered(lowered)
-        compile_s = time.perf_counter() - tic
-        tic = time.perf_counter()
-        for target in targets:
-            carry = compiled(solver, params, carry, jnp.asarray(target, dtype), tc, tc.max_steps)
-            jax.block_until_ready(carry)
-            if on_segment is not None:
-                on_segment(carry)
-            if not bool(carry.status.ok) or int(carry.step) >= tc.max_steps:
-                break
+        stops = [(None, target) for target in targets]
+
+    def args(stop):
+        """Fixed dt stops at a step, CFL at a time: traced, so one program serves every segment. The other stop
+        is left to `advance` (a CFL run's step bound stays a constant of the program)."""
+        k, t = stop
+        k = None if k is None else jnp.asarray(k, jnp.int32)
+        return solver, params, carry, tc, k, None if t is None else jnp.asarray(t, dtype)
+
+    tic = time.perf_counter()
+    compiled = compile_lowered(advance_jit.lower(*args(stops[0])))
+    compile_s = time.perf_counter() - tic
+    tic = time.perf_counter()
+    for stop in stops:
+        carry = compiled(*args(stop))
+        jax.block_until_ready(carry)
+        if on_segment is not None:
+            on_segment(carry)
+        if not bool(carry.status.ok) or int(carry.step) >= tc.step_bound:
+            break
     return carry, RunTimings(compile_s, time.perf_counter() - tic)

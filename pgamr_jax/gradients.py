@@ -1,14 +1,11 @@
-"""Differentiable runs: a fixed-dt time loop that `jax.grad` and `jax.jvp` go through, with bounded memory.
+"""Differentiable runs: losses over whole runs that `jax.grad` goes through, with bounded memory.
 
-The production loop (`driver.advance_fixed_until`) is a `while_loop`, which reverse mode cannot differentiate.
-Here a run of n steps is a `lax.scan`, and every step is `jax.checkpoint`-ed: reverse mode keeps one state per
-step and recomputes one step at a time, instead of storing every intermediate of every stage, which takes more
-memory and time (docs/design-decisions.md, "Differentiable runs are a scan with every step checkpointed"). With
-`segment = L` the steps are also grouped into checkpointed segments of L steps: then it keeps one state per
-segment plus the L states of the segment being differentiated, O(n / L + L) states (L ~ sqrt(n) is best), for
-one more forward pass. Both are plain scans, so forward mode (`jax.jvp`) works too. The loop is written against
-a *stepper*: anything with `step(params, state, t, dt) -> (state, info)`, as `LevelSolver` is, so a multilevel
-hierarchy plugs in.
+A loss runs the production loop (`driver.advance`) with its checkpointed kind: equinox's checkpointed while
+loop, which keeps `checkpoints` states and recomputes the steps between them in reverse mode (by default one
+state per step of a fixed-dt run, and recomputes one step at a time). Fixed dt and CFL dt both work: in CFL mode
+the derivative of dt (through the acoustic limit of the state) is part of the gradient. Forward mode
+(`jax.jvp`) needs the plain kind, "lax". The loop is written against a *stepper* (`stepper.AbstractStepper`),
+so a multilevel hierarchy plugs in.
 
 The guard of the production loop runs inside (`driver.guarded_step`): a failed step keeps the old state and is
 recorded in `carry.status`; a loss over a failed run is finite but meaningless, so callers must read the status.
@@ -16,72 +13,33 @@ recorded in `carry.status`; a loss over a failed run is finite but meaningless, 
 
 from __future__ import annotations
 
-import functools
+import math
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Float
 
-from .driver import Carry, TimeControl, guarded_step, levels_of
+from .driver import Carry, LoopKind, TimeControl, advance, levels_of
 from .hierarchy import Levels
 from .physics import Params
 from .state import State
 
 
-class Stepper(Protocol):
-    """One step of a level (or of a hierarchy of levels)."""
-
-    def step(self, params: Params, state: Any, t, dt) -> tuple[Any, Any]: ...
-
-
-def rollout(
-    stepper: Stepper,
-    params: Params,
-    state: Any,
-    tc: TimeControl,
-    *,
-    segment: int | None = None,
-    check: Callable | None = None,
-) -> Carry:
-    """Run from t = 0 to tc.t_end in fixed steps of tc.dt (the last one shortened to land on t_end).
-
-    Differentiable in `params` and `state` in both modes. `segment`: None (or >= the step count) checkpoints
-    every step (memory: n states); L > 0 also checkpoints segments of L steps (memory: n / L + L states, one
-    more forward pass). `check` replaces the guard's failure test (see `driver.guarded_step`).
-    """
-    if tc.dt is None:
-        raise ValueError("time: a differentiable run needs a fixed dt (the number of steps must be static)")
-    n = tc.fixed_steps()
-
-    @functools.partial(jax.checkpoint, prevent_cse=False)  # inside a scan CSE cannot undo the remat
-    def one(c: Carry, k):
-        dt_k = jnp.where(k == n - 1, tc.t_end - c.t, tc.dt)
-        return guarded_step(stepper, params, c, dt_k, check), None
-
-    def steps(c: Carry, ks):
-        return jax.lax.scan(one, c, ks)[0]
-
-    carry = Carry.start(state)
-    ks = jnp.arange(n, dtype=jnp.int32)
-    if segment is None or segment >= n:
-        return steps(carry, ks)
+def segment_checkpoints(n_steps: int, segment: int | None) -> int | None:
+    """The checkpoints that keep as many states as segments of `segment` steps did (n / L + L; None or
+    L >= n: one per step)."""
+    if segment is None or segment >= n_steps:
+        return None
     if segment < 1:
         raise ValueError(f"segment: must be >= 1, got {segment}")
-    full = (n // segment) * segment
-    seg = jax.checkpoint(lambda c, kk: (steps(c, kk), None), prevent_cse=False)
-    carry, _ = jax.lax.scan(seg, carry, ks[:full].reshape(-1, segment))
-    if full < n:
-        carry = jax.checkpoint(steps, prevent_cse=False)(carry, ks[full:])
-    return carry
+    return min(n_steps, math.ceil(n_steps / segment) + segment)
 
 
-def sqrt_segment(n_steps: int) -> int:
-    """The segment length that minimises the states kept (n / L + L): about sqrt(n)."""
-    return max(1, round(float(np.sqrt(n_steps))))
+def sqrt_checkpoints(n_steps: int) -> int:
+    """The checkpoints of segments of about sqrt(n) steps, which minimise the states kept (2 sqrt(n))."""
+    return segment_checkpoints(n_steps, max(1, round(math.sqrt(n_steps)))) or n_steps
 
 
 class PrimitiveInitial(eqx.Module):
@@ -116,18 +74,22 @@ class DensityL1(eqx.Module):
 
 
 class RunLoss(eqx.Module):
-    """loss(params) -> (scalar, final carry): initial state -> differentiable run -> metric of the final state.
+    """loss(params) -> (scalar, final carry): initial state -> run from t = 0 to t_end -> metric of the final
+    state.
 
     Every piece is swappable: `stepper` (a level or a hierarchy), `initial` (params -> state), `metric`
-    (state -> scalar).
+    (state -> scalar). `kind` and `checkpoints` are those of `driver.advance`: "checkpointed" for reverse mode,
+    "lax" for forward mode and plain evaluation.
     """
 
     stepper: Any
     initial: Callable[[Params], Any]
     metric: Callable[[Any], Array]
     time: TimeControl
-    segment: int | None = eqx.field(static=True, default=None)
+    checkpoints: int | None = eqx.field(static=True, default=None)
+    kind: LoopKind = eqx.field(static=True, default="checkpointed")
 
     def __call__(self, params: Params) -> tuple[Float[Array, ""], Carry]:
-        carry = rollout(self.stepper, params, self.initial(params), self.time, segment=self.segment)
+        carry = Carry.start(self.initial(params))
+        carry = advance(self.stepper, params, carry, self.time, kind=self.kind, checkpoints=self.checkpoints)
         return self.metric(carry.state), carry

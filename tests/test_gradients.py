@@ -1,5 +1,5 @@
-"""Gradients through whole runs: against central finite differences, forward against reverse mode,
-checkpointing that does not change them, and the differentiable loop against the production driver.
+"""Gradients through whole runs: against central finite differences (fixed dt and CFL dt), forward against reverse
+mode, checkpointing that does not change them, and the differentiable loss against the production run.
 
 Small runs (100 cells, 100-150 steps) keep this fast; the >= 400-step checks are in bench/studies/gradients.py.
 Central differences with h = 1e-5 agree with jax.grad to <= 1e-7 relative on these runs (measured: 8.5e-8 at
@@ -8,6 +8,7 @@ the limiter, the linear viscosity's switch at div u = 0), so a larger h straddle
 and a smaller one loses digits to round-off (2e-7 at h = 1e-6).
 """
 
+import dataclasses
 import functools
 
 import equinox as eqx
@@ -18,8 +19,7 @@ import pytest
 
 from pgamr_jax import load_config, run
 from pgamr_jax.calibrate import density_metric, problem_loss, with_values
-from pgamr_jax.driver import TimeControl
-from pgamr_jax.gradients import rollout
+from pgamr_jax.driver import Carry, TimeControl, advance
 from pgamr_jax.physics import Params
 from pgamr_jax.remeshing import CubicBSpline, MPrime4
 from pgamr_jax.remeshing.positive import positive_remesh
@@ -28,13 +28,16 @@ from pgamr_jax.state import State
 from pgamr_jax.step import StepInfo
 
 NAMES = ("c_q", "c_l", "g1", "g2", "c_4", "gamma")
-FD_STEP = {"gamma": 1e-6}
-"""Central-difference steps other than 1e-5. The losses are piecewise smooth (the linear viscosity switches off
-where div u crosses zero in the post-shock gas), and on noh_radial a switch lies within 1e-5 of gamma: there the
-difference quotient is 4.4e-6 off the gradient at h = 1e-5 (1.3e-3 at 1e-4), 1.3e-8 at 1e-6; for the other
-coefficients h = 1e-6 is roundoff-bound (g2: 1.0e-6 off, 7e-8 at 1e-5)."""
+FD_STEP = {"gamma": 1e-6, ("sod_cfl", "g1"): 1e-6}
+"""Central-difference steps other than 1e-5, by coefficient or by (case, coefficient). The losses are piecewise
+smooth (the linear viscosity switches off where div u crosses zero in the post-shock gas), and on noh_radial a
+switch lies within 1e-5 of gamma: there the difference quotient is 4.4e-6 off the gradient at h = 1e-5 (1.3e-3 at
+1e-4), 1.3e-8 at 1e-6; for the other coefficients h = 1e-6 is roundoff-bound (g2: 1.0e-6 off, 7e-8 at 1e-5). A CFL
+run adds the switches of its dt (the acoustic limit is a maximum over cells, and which cell sets it can change):
+on sod_cfl one lies within 1e-5 of g1 = 0, so g1 takes h = 1e-6 there."""
 SMALL = {
     "sod": ("calibrate_sod", ["grid.n=[100]", "time.dt=0.002"]),
+    "sod_cfl": ("calibrate_sod", ["grid.n=[100]", "time.cfl=0.4"]),
     "noh_radial": ("calibrate_noh_radial", ["grid.n=[100]", "time.dt=0.002", "time.t_end=0.3"]),
 }
 
@@ -43,6 +46,7 @@ class Case:
     """A small problem, its loss as a function of the named coefficients, compiled once."""
 
     def __init__(self, name):
+        self.name = name
         preset, overrides = SMALL[name]
         self.cfg = load_config(preset, overrides)
         self.problem = build(self.cfg)
@@ -66,7 +70,7 @@ def test_gradient_matches_central_differences(case):
     value, grad = case.vg(case.values)
     assert np.isfinite(float(value))
     for n in NAMES:
-        h = FD_STEP.get(n, 1e-5)
+        h = FD_STEP.get((case.name, n), FD_STEP.get(n, 1e-5))
         up, down = dict(case.values), dict(case.values)
         up[n] = case.values[n] + h
         down[n] = case.values[n] - h
@@ -78,7 +82,9 @@ def test_forward_mode_agrees_with_reverse_mode():
     c = small("sod")
     _, grad = c.vg(c.values)
     tangents = {n: jnp.zeros_like(v) for n, v in c.values.items()}
-    jvp = eqx.filter_jit(lambda t: jax.jvp(c.f, (c.values,), (t,))[1])
+    forward = dataclasses.replace(c.loss, kind="lax")  # forward mode goes through the plain loop
+    f = eqx.filter_jit(lambda v: forward(with_values(c.problem.params, v))[0])
+    jvp = eqx.filter_jit(lambda t: jax.jvp(f, (c.values,), (t,))[1])
     for n in NAMES:
         t = dict(tangents)
         t[n] = jnp.ones_like(t[n])
@@ -99,35 +105,36 @@ def _no_failure(new, params, info):
     return zero, zero, zero
 
 
-@pytest.mark.parametrize("segment", [None, 1, 7, 100, 150], ids=lambda s: f"segment={s}")
-def test_checkpoint_segments_do_not_change_the_run_nor_its_gradient(segment):
-    """100 steps of the toy stepper: one scan, segments of 1, of 7 (14 and a remainder of 2), and one segment."""
+@pytest.mark.parametrize("checkpoints", [None, 1, 7, 100, 150], ids=lambda s: f"checkpoints={s}")
+def test_checkpoints_do_not_change_the_run_nor_its_gradient(checkpoints):
+    """100 steps of the toy stepper: one state kept per step (None, 100, and 150 capped at 100), 7, and 1
+    (recomputing from the start for every step)."""
     params = Params.make(1.4, c_q=0.7, g1=0.2)
     state = State(jnp.linspace(0.5, 1.5, 8), jnp.zeros((1, 8)), jnp.ones(8))
     tc = TimeControl(t_end=1.0, dt=0.01)
 
-    def loss(c_q, g1, segment):
+    def loss(c_q, g1, checkpoints):
         p = with_values(params, {"c_q": c_q, "g1": g1})
-        carry = rollout(ToyStepper(), p, state, tc, segment=segment, check=_no_failure)
+        start = Carry.start(state)
+        carry = advance(ToyStepper(), p, start, tc, kind="checkpointed", checkpoints=checkpoints, check=_no_failure)
         return jnp.sum(carry.state.rho**2), carry
 
-    (value, carry), grad = jax.value_and_grad(loss, argnums=(0, 1), has_aux=True)(params.c_q, params.g1, segment)
-    (ref, ref_carry), ref_grad = jax.value_and_grad(loss, argnums=(0, 1), has_aux=True)(params.c_q, params.g1, None)
+    grad_of = jax.value_and_grad(loss, argnums=(0, 1), has_aux=True)
+    (value, carry), grad = grad_of(params.c_q, params.g1, checkpoints)
+    (ref, ref_carry), ref_grad = grad_of(params.c_q, params.g1, None)
     assert int(carry.step) == 100 and float(carry.t) == pytest.approx(1.0, abs=1e-15)
     assert float(value) == pytest.approx(float(ref), rel=1e-14)
     for a, b in zip(grad, ref_grad, strict=True):
         assert float(a) == pytest.approx(float(b), rel=1e-12)
     # and against central differences of the toy (smooth) run
     h = 1e-6
-    fd = (float(loss(params.c_q + h, params.g1, segment)[0]) - float(loss(params.c_q - h, params.g1, segment)[0])) / (
-        2 * h
-    )
+    fd = (float(loss(params.c_q + h, params.g1, None)[0]) - float(loss(params.c_q - h, params.g1, None)[0])) / (2 * h)
     assert fd == pytest.approx(float(grad[0]), rel=1e-7)
 
 
 def test_differentiable_loss_is_the_production_runs_metric():
-    """The loss of the differentiable run (scan) equals the metric of the production run (while loop), which
-    equals the error the run reports."""
+    """The loss of the differentiable run (the loop's checkpointed kind) equals the metric of the production run
+    (its plain kind), which equals the error the run reports."""
     for name, key in (("sod", "l1_rho"), ("noh_radial", "rel_l1_rho")):
         c = small(name)
         result = run(c.cfg)
@@ -165,7 +172,7 @@ def test_two_level_directional_derivative_matches_central_differences():
     )
     problem = build(cfg)
     assert problem.substeps == (1, 4)
-    loss = problem_loss(problem)
+    loss = dataclasses.replace(problem_loss(problem), kind="lax")  # forward mode goes through the plain loop
     names = NAMES[:4]
     v0 = {n: getattr(problem.params, n) for n in names}
     ones = {n: jnp.ones_like(v) for n, v in v0.items()}

@@ -2,7 +2,7 @@
 before pressure < 0, the coarse level before the fine one, and a clean state passes (the cell is located only
 after a check has failed, `driver._first_bad`); a failed step is recorded once and the last good state is kept
 (`driver.guarded_step`); in CFL mode a rejected step is retried from the same state with dt halved, a bounded
-number of times, while a fixed-dt run stops at once (`driver.advance_cfl`)."""
+number of times, while a fixed-dt run stops at once (`driver.advance`, `TimeControl.step_size`)."""
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -13,10 +13,9 @@ from pgamr_jax.driver import (
     Carry,
     TimeControl,
     _first_bad,
-    advance_cfl,
-    advance_fixed,
-    advance_fixed_until,
+    advance,
     failure_message,
+    guarded_step,
 )
 from pgamr_jax.hierarchy import Levels
 from pgamr_jax.physics import Params
@@ -90,11 +89,13 @@ class Draining(eqx.Module):
 
 
 def test_a_failed_step_is_recorded_and_the_last_good_state_kept_through_the_later_steps():
-    """Six scanned steps (`advance_fixed` goes on after a failure): step 4 drives rho to -0.2, so the run records
-    (rho <= 0, step 4, t = 0.4, cell 5), keeps the state of step 3, and the two later steps change nothing."""
+    """Six fixed steps: step 4 drives rho to -0.2, so the run records (rho <= 0, step 4, t = 0.4, cell 5), stops
+    and keeps the state of step 3; guarded steps after the failure change nothing."""
     state = uniform((2, 8))
     tc = TimeControl(t_end=0.6, dt=0.1)
-    carry = advance_fixed(Draining(), PARAMS, Carry.start(state), 0, 6, tc, 6)
+    carry = advance(Draining(), PARAMS, Carry.start(state), tc)
+    for _ in range(2):
+        carry = guarded_step(Draining(), PARAMS, carry, 0.1)
     status = carry.status
     assert (int(status.code), int(status.step), int(status.cell), int(status.level)) == (2, 4, 5, 0)
     assert float(status.time) == pytest.approx(0.4, abs=1e-15)
@@ -133,11 +134,11 @@ def test_cfl_mode_retries_a_rejected_step_with_half_the_dt():
     """CFL mode: the first step of `Jolted` fails without the retry (max_halvings = 0: would move 3.6 cells); with
     it the step is taken at dt / 4 after two rejected tries from the same state, and the run reaches t_end."""
     state = uniform((2, 8))
-    stopped = advance_cfl(Jolted(), PARAMS, Carry.start(state), 3.0, TimeControl(3.0, cfl=0.9, max_halvings=0), 100)
+    stopped = advance(Jolted(), PARAMS, Carry.start(state), TimeControl(3.0, cfl=0.9, max_halvings=0), 100)
     assert (int(stopped.status.code), int(stopped.status.step), int(stopped.step)) == (4, 1, 0)
     assert "particle would move" in failure_message(stopped.status, (2, 8))
 
-    carry = advance_cfl(Jolted(), PARAMS, Carry.start(state), 3.0, TimeControl(3.0, cfl=0.9), 100)
+    carry = advance(Jolted(), PARAMS, Carry.start(state), TimeControl(3.0, cfl=0.9), 100)
     assert bool(carry.status.ok) and float(carry.t) == pytest.approx(3.0, abs=1e-15)
     assert (int(carry.retries), int(carry.retried_steps), int(carry.halvings)) == (2, 1, 0)
     assert int(carry.step) == 5  # 0.225, then 0.9 three times, then the 0.075 to t_end
@@ -149,7 +150,7 @@ def test_a_failure_no_halving_cures_stops_with_the_guards_message():
     """`Emptying` fails at any dt: after max_halvings rejected tries the guard records the failure (step 1, the
     cell, and how often dt was halved) and keeps the starting state."""
     state = uniform((2, 8))
-    carry = advance_cfl(Emptying(), PARAMS, Carry.start(state), 1.0, TimeControl(1.0, cfl=0.5, max_halvings=6), 100)
+    carry = advance(Emptying(), PARAMS, Carry.start(state), TimeControl(1.0, cfl=0.5, max_halvings=6), 100)
     status = carry.status
     assert (int(status.code), int(status.step), int(status.cell), int(status.halvings)) == (2, 1, 5, 6)
     assert float(status.time) == pytest.approx(0.5 / 64, abs=1e-15)  # the last try's dt
@@ -163,7 +164,7 @@ def test_a_failure_no_halving_cures_stops_with_the_guards_message():
 def test_a_fixed_dt_run_is_never_retried():
     """Fixed dt is the user's: the first step of `Jolted` at dt = 0.9 stops the run at once, without retries."""
     tc = TimeControl(t_end=3.0, dt=0.9)
-    carry = advance_fixed_until(Jolted(), PARAMS, Carry.start(uniform((2, 8))), 4, tc.fixed_steps(), tc)
+    carry = advance(Jolted(), PARAMS, Carry.start(uniform((2, 8))), tc)
     assert (int(carry.status.code), int(carry.status.step), int(carry.status.halvings)) == (4, 1, 0)
     assert (int(carry.step), int(carry.retries), int(carry.retried_steps)) == (0, 0, 0)
     assert "halved" not in failure_message(carry.status, (2, 8))

@@ -8,7 +8,7 @@ benchmarks/results/gradients-<date>.json and prints each figure. Not a test: it 
    (calibrate_sod: 400 steps; calibrate_noh_radial: 1200 steps) against central differences at h = 1e-4,
    1e-5, 1e-6; forward mode (jax.jvp, one tangent per coefficient) against reverse mode.
 2. Cost, 1200 steps of radial Noh: steady wall time of one value-and-gradient against the forward run (the
-   production while loop, and the differentiable scan without gradient), interleaved rounds, minimum of each;
+   production loop, and its checkpointed kind without gradient), interleaved rounds, minimum of each;
    memory as XLA's buffer assignment of each compiled program (temp + arguments + outputs) and as the peak RSS
    of a process that compiles and runs only that (/usr/bin/time -v); the XLA buffers of one step and its VJP.
 3. Calibration: calibrate_noh_radial, calibrate_sod and calibrate_multi from the textbook start; the calibrated
@@ -19,6 +19,7 @@ benchmarks/results/gradients-<date>.json and prints each figure. Not a test: it 
 """
 
 import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -40,8 +41,8 @@ import jax.numpy as jnp  # noqa: E402
 from pgamr_jax import load_config, run  # noqa: E402
 from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.calibrate import problem_loss, run_calibration, with_values  # noqa: E402
-from pgamr_jax.driver import Carry, advance_fixed_until  # noqa: E402
-from pgamr_jax.gradients import sqrt_segment  # noqa: E402
+from pgamr_jax.driver import Carry, advance  # noqa: E402
+from pgamr_jax.gradients import sqrt_checkpoints  # noqa: E402
 from pgamr_jax.runner import build  # noqa: E402
 
 NAMES = ("c_q", "c_l", "g1", "g2", "gamma")
@@ -56,7 +57,9 @@ def gradient_check(preset: str, overrides: list[str], names=NAMES, hs=(1e-4, 1e-
     vg = eqx.filter_jit(jax.value_and_grad(lambda v: loss(with_values(problem.params, v))[0]))
     value, grad = vg(v0)
     zeros = {n: jnp.zeros_like(v) for n, v in v0.items()}
-    jvp = eqx.filter_jit(lambda t: jax.jvp(f, (v0,), (t,))[1])
+    forward = dataclasses.replace(loss, kind="lax")  # forward mode goes through the plain loop
+    f_lax = eqx.filter_jit(lambda v: forward(with_values(problem.params, v))[0])
+    jvp = eqx.filter_jit(lambda t: jax.jvp(f_lax, (v0,), (t,))[1])
     rows = {}
     for n in names:
         g = float(grad[n])
@@ -87,13 +90,14 @@ def _programs(problem):
     """The compiled programs compared: production forward, differentiable forward, value-and-gradient."""
     n = problem.time.fixed_steps()
     carry0 = Carry.start(problem.initial)
-    seg = sqrt_segment(n)
-    per_step, segmented = problem_loss(problem), problem_loss(problem, segment=seg)
+    few = sqrt_checkpoints(n)
+    per_step = problem_loss(problem)
+    sparse = dataclasses.replace(per_step, checkpoints=few)
     return {
-        "forward_production": jax.jit(lambda p: advance_fixed_until(problem.solver, p, carry0, n, n, problem.time)),
-        "forward_scan": jax.jit(lambda p: per_step(p)[0]),
+        "forward_production": jax.jit(lambda p: advance(problem.solver, p, carry0, problem.time)),
+        "forward_checkpointed": jax.jit(lambda p: per_step(p)[0]),
         "value_and_grad_per_step": jax.jit(jax.value_and_grad(lambda p: per_step(p)[0])),
-        f"value_and_grad_segments_{seg}": jax.jit(jax.value_and_grad(lambda p: segmented(p)[0])),
+        f"value_and_grad_checkpoints_{few}": jax.jit(jax.value_and_grad(lambda p: sparse(p)[0])),
     }
 
 
@@ -119,15 +123,15 @@ def cost(rounds: int = 5) -> dict:
         out["programs"][name]["wall_s_all"] = times[name]
         out["programs"][name]["peak_rss_bytes"] = _peak_rss(name)
     fwd = out["programs"]["forward_production"]
-    scan = out["programs"]["forward_scan"]
+    scan = out["programs"]["forward_checkpointed"]
     for name, p in out["programs"].items():
         p["time_ratio_to_production"] = p["wall_s_min"] / fwd["wall_s_min"]
-        p["time_ratio_to_scan"] = p["wall_s_min"] / scan["wall_s_min"]
+        p["time_ratio_to_checkpointed"] = p["wall_s_min"] / scan["wall_s_min"]
         p["xla_memory_ratio_to_production"] = p["xla_total_bytes"] / fwd["xla_total_bytes"]
         p["rss_ratio_to_production"] = p["peak_rss_bytes"] / fwd["peak_rss_bytes"]
         print(
             f"  {name}: {p['wall_s_min']:.3f} s ({p['time_ratio_to_production']:.2f}x production, "
-            f"{p['time_ratio_to_scan']:.2f}x scan), XLA {p['xla_total_bytes'] / 1e6:.2f} MB "
+            f"{p['time_ratio_to_checkpointed']:.2f}x checkpointed), XLA {p['xla_total_bytes'] / 1e6:.2f} MB "
             f"({p['xla_memory_ratio_to_production']:.1f}x), peak RSS {p['peak_rss_bytes'] / 1e6:.0f} MB "
             f"({p['rss_ratio_to_production']:.2f}x)"
         )

@@ -15,7 +15,7 @@ jax.config.update("jax_enable_x64", True)
 
 from pgamr_jax import load_config  # noqa: E402
 from pgamr_jax.bench.studies import RESULTS  # noqa: E402
-from pgamr_jax.driver import Carry, advance_fixed  # noqa: E402
+from pgamr_jax.driver import Carry, advance_jit  # noqa: E402
 from pgamr_jax.physics import Params  # noqa: E402
 from pgamr_jax.runner import Result, RunTimings, build  # noqa: E402
 
@@ -23,11 +23,10 @@ from pgamr_jax.runner import Result, RunTimings, build  # noqa: E402
 def main() -> None:
     problem = build(load_config("noh_radial"))
     tc, solver = problem.time, problem.solver
-    n = tc.fixed_steps()
     rows = []
     for c_q, c_l, g1, g2 in itertools.product([0.5, 1.0, 1.5], [0.0, 0.1], [0.0, 0.5, 1.0, 2.0], [0.0, 1.0, 2.0]):
         params = Params.make(problem.cfg.physics.gamma, c_q, c_l, g1, g2)
-        carry = advance_fixed(solver, params, Carry.start(problem.initial), 0, n, tc, n)
+        carry = advance_jit(solver, params, Carry.start(problem.initial), tc)
         result = Result(problem, carry, RunTimings(0.0, 0.0), None if bool(carry.status.ok) else "failed")
         err = result.errors() if result.failure is None else {}
         rows.append({"c_q": c_q, "c_l": c_l, "g1": g1, "g2": g2, "ok": result.failure is None, **err})
