@@ -1,13 +1,12 @@
 """The compiled time loop and the unphysical-state guard.
 
-A run is a few jit-compiled segments (for progress and snapshots); inside a segment the steps are one loop,
-`advance`, never a Python call per step. Fixed dt and CFL dt are two step-size rules of that loop
-(`TimeControl.step_size`), and the loop is equinox's while loop with a kind per use: a plain while loop for
-forward runs, a checkpointed one for reverse-mode gradients (calibration), so production runs and gradients go
-through the same code in both modes. After every
-step a guard checks the new state: the first step that produces rho <= 0, p < 0, a non-finite value, a particle
-moving one cell or more, or a non-positive particle volume is recorded (step, time, cell, what) and the state of
-the step before is kept, so the driver can stop with a clear message and the last good state.
+A run is a few jit-compiled segments (for progress and snapshots); inside a segment the steps are one loop, `advance`,
+never a Python call per step. Fixed dt and CFL dt are two step-size rules of that loop (`TimeControl.step_size`), and
+one condition and body run under a kind per use: a plain `lax.while_loop` for forward runs, equinox's checkpointed while
+loop for reverse-mode gradients (calibration), so production runs and gradients go through the same code in both modes.
+After every step a guard checks the new state: the first step that produces rho <= 0, p < 0, a non-finite value, a
+particle moving one cell or more, or a non-positive particle volume is recorded (step, time, cell, what) and the state
+of the step before is kept, so the driver can stop with a clear message and the last good state.
 
 In CFL mode the time step is the driver's choice, so a step the guard rejects is first retried from the same
 state with dt halved, a bounded number of times (`TimeControl.max_halvings`), inside the compiled loop; only a
@@ -235,12 +234,13 @@ def advance(
     """The time loop: guarded steps of `tc.step_size` until the first failure, step `until_step` or time
     `until_t` (defaults: the end of the run), whichever comes first.
 
-    One loop for every use, equinox's while loop with a `kind` per use: "lax" (a plain while loop; forward runs
-    and forward-mode differentiation) or "checkpointed" (reverse mode, with `checkpoints` stored states, by
-    default one per step of a fixed-dt run). A CFL run is differentiable like a fixed-dt one: its dt depends on
-    the state, so the derivative of dt flows through (the step count is piecewise constant, as in any such run).
-    A rejected CFL try is one iteration (the carry keeps the old state and counts the halving), so a retry needs
-    no inner loop. Only t_end clips a step, so the segmentation (progress, snapshots) never changes the result.
+    One loop for every use, the same condition and body with a `kind` per use: "lax" (a plain `lax.while_loop`; forward
+    runs and forward-mode differentiation) or "checkpointed" (equinox's checkpointed while loop for reverse mode, with
+    `checkpoints` stored states, by default one per step of a fixed-dt run). A CFL run is differentiable like a fixed-dt
+    one: its dt depends on the state, so the derivative of dt flows through (the step count is piecewise constant, as in
+    any such run). A rejected CFL try is one iteration (the carry keeps the old state and counts the halving), so a
+    retry needs no inner loop. Only t_end clips a step, so the segmentation (progress, snapshots) never changes the
+    result.
     `check` replaces the guard's failure test (see `guarded_step`).
     """
     until_step = tc.step_bound if until_step is None else until_step
@@ -254,8 +254,8 @@ def advance(
         dt, retry = tc.step_size(solver, params, c)
         return guarded_step(solver, params, c, dt, check, retry)
 
-    if kind == "lax":
-        return eqxi.while_loop(cond, body, carry, kind="lax")
+    if kind == "lax":  # what equinox's "lax" kind lowers to, without its step counter in the carry
+        return jax.lax.while_loop(cond, body, carry)
     if checkpoints is None and tc.dt is not None:
         checkpoints = tc.step_bound
     return eqxi.while_loop(cond, body, carry, kind=kind, max_steps=tc.step_bound, checkpoints=checkpoints)
