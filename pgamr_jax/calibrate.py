@@ -30,7 +30,7 @@ from .config.calibrate import ReferenceRun
 from .driver import levels_of
 from .errors import UnphysicalError
 from .geometry.base import AbstractGeometry
-from .gradients import DensityL1, PrimitiveInitial, RunLoss
+from .gradients import DensityL1, PrimitiveInitial, RunLoss, segment_checkpoints
 from .physics import Params
 from .precision_check import warn_if_unresolved
 from .runner import Problem, build
@@ -175,12 +175,20 @@ def density_metric(problem: Problem, kind: str = "l1_rho", target: list[np.ndarr
 def problem_loss(
     problem: Problem, kind: str = "l1_rho", segment: int | None = None, target: list[np.ndarray] | None = None
 ) -> RunLoss:
-    """loss(params) -> (scalar, carry) for a built fixed-dt problem; `target` is the reference density of kind
-    "reference" (`reference_target`)."""
-    if problem.time.dt is None:
-        raise ConfigError("time.cfl: a differentiable run needs a fixed time.dt (the step count must be static)")
+    """loss(params) -> (scalar, carry) for a built problem (fixed dt or CFL). `segment`: keep as many states as
+    checkpointed segments of that many steps would (`gradients.segment_checkpoints`). A CFL run's step count is
+    not known before it runs: it is taken as twice the steps of the first step's dt (flows speed up; the
+    checkpoints only set how much reverse mode recomputes, never the result). `target` is the reference density of
+    kind "reference" (`reference_target`)."""
+    tc = problem.time
+    if tc.dt is not None:
+        n_steps = tc.fixed_steps()
+    else:
+        first_dt = tc.cfl * float(problem.solver.stable_dt(problem.params, problem.initial))
+        n_steps = min(tc.max_steps, 2 * math.ceil(tc.t_end / first_dt))
+    checkpoints = segment_checkpoints(n_steps, segment) or (n_steps if tc.dt is None else None)
     initial = PrimitiveInitial.of(problem.initial, problem.params)
-    return RunLoss(problem.solver, initial, density_metric(problem, kind, target), problem.time, segment)
+    return RunLoss(problem.solver, initial, density_metric(problem, kind, target), problem.time, checkpoints)
 
 
 class Term(eqx.Module):

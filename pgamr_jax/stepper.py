@@ -1,6 +1,6 @@
 """What the time loop drives: one interface for a level, the two-level hierarchy and their decomposed forms.
 
-The loop (`driver`), the differentiable rollout (`gradients`), the run report and the calibration only ever ask a
+The loop (`driver`), the differentiable losses (`gradients`), the run report and the calibration only ever ask a
 stepper to step, to give its stable dt, and to describe its levels (solvers coarse first, the cells each owns in
 the composite solution, the steps each takes per step of the run) and to lay a state out on its devices. Each
 stepper says this about itself, so nothing outside it tells the kinds apart.

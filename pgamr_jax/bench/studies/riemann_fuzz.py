@@ -7,7 +7,7 @@ the exact solution at the time reached, divided by the jump |rho_L - rho_R| and 
 range. Writes benchmarks/results/riemann_fuzz-<date>.json with every case and the worst ones.
 
 One compile for all problems: the states and gamma are data (the initial arrays and the traced `Params`), and so
-is the stopping time (`driver.advance_cfl`'s `t_target`), while the config's `t_end` is a common bound that no
+is the stopping time (`driver.advance`'s `until_t`), while the config's `t_end` is a common bound that no
 run reaches. A run therefore stops at its first step past its target time, not on it, and is compared with the
 exact solution at that time.
 """
@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pgamr_jax.config import load_config
-from pgamr_jax.driver import Carry, advance_cfl, failure_message
+from pgamr_jax.driver import Carry, advance_jit, failure_message
 from pgamr_jax.exact.random_riemann import RandomRiemann, random_riemann, wave_extent
 from pgamr_jax.metrics import l1
 
@@ -69,13 +69,13 @@ def run_case(case: RandomRiemann, n: int = 100, limiter: str = "positive") -> di
     problem = build(config_for(case, n, limiter))
     dtype = problem.initial.rho.dtype
     t_target = target_time(case)
-    carry = advance_cfl(
+    carry = advance_jit(
         problem.solver,
         problem.params,
         Carry.start(problem.initial),
-        jnp.asarray(t_target, dtype),
         problem.time,
         STEP_CAP,
+        jnp.asarray(t_target, dtype),
     )
     state = carry.state
     rho = np.asarray(state.rho)
