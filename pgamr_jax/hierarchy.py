@@ -46,6 +46,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from .boundary import AbstractBoundary, GridFields, Outflow, pad, set_slab
+from .errors import InputError
 from .geometry.base import AbstractGeometry
 from .physics import Params
 from .remeshing import CubicBSpline, MPrime4, admissible_fraction
@@ -177,7 +178,7 @@ class TwoLevel(AbstractStepper):
         """Derive the fine level, zone widths, transfer matrices and masks. `zone2_width` (fine cells) overrides
         the derived width: only for showing that the derived one is needed."""
         if conservative and (len(axes) != 1 or coarse.geometry.name != "cartesian1d"):
-            raise ValueError("refinement: the flux correction (conservative=True) holds on a 1D Cartesian block only")
+            raise InputError("refinement: the flux correction (conservative=True) holds on a 1D Cartesian block only")
         fine_geo = refine_geometry(coarse.geometry, axes)
         # Two level steps in one program: their stages as loops compile once each (see `LevelSolver._stages`)
         coarse = dataclasses.replace(coarse, loop_stages=coarse.remesher.compiles_slowly)
@@ -220,7 +221,7 @@ class TwoLevel(AbstractStepper):
             restricted_1d.append(ok)
             owned_1d.append(np.repeat(ok, ax.ratio))
         if not all(r.any() for r in restricted_1d):
-            raise ValueError(
+            raise InputError(
                 f"refinement: the fine block is too small: its zone 2 ({w2} fine cells) leaves no coarse cell to "
                 "restrict; enlarge the block"
             )
@@ -471,7 +472,7 @@ def _reflux_targets(restricted: np.ndarray, axes: tuple[AxisBlock, ...]) -> np.n
                 if is_open and (best is None or dist < best[0]):
                     best = (dist, axis, outside)
         if best is None:
-            raise ValueError("refinement: the restricted cells have no side facing the coarse level")
+            raise InputError("refinement: the restricted cells have no side facing the coarse level")
         target = cell.copy()
         target[best[1]] = best[2]
         targets[tuple(cell)] = np.ravel_multi_index(tuple(target), restricted.shape)
@@ -500,17 +501,17 @@ def block_cells(
     face. Plain numbers, so the config checks a block with the same rule as the solver builds it."""
     if disc:
         if len(extent) != 1:
-            raise ValueError(f"refinement.extent: give the block radius R_f (one number), got {list(extent)}")
+            raise InputError(f"refinement.extent: give the block radius R_f (one number), got {list(extent)}")
         spans = [(0.0, extent[0])]
         box = box[:1]
     else:
         if len(extent) != 2 * len(box):
-            raise ValueError(f"refinement.extent: give lo, hi per axis ({2 * len(box)} numbers), got {list(extent)}")
+            raise InputError(f"refinement.extent: give lo, hi per axis ({2 * len(box)} numbers), got {list(extent)}")
         spans = [(extent[2 * a], extent[2 * a + 1]) for a in range(len(box))]
     cells = []
     for a, ((b0, b1), (lo, hi, n)) in enumerate(zip(spans, box, strict=True)):
         if not (lo <= b0 < b1 <= hi):
-            raise ValueError(f"refinement.extent: axis {a}: block [{b0}, {b1}] is not inside the domain [{lo}, {hi}]")
+            raise InputError(f"refinement.extent: axis {a}: block [{b0}, {b1}] is not inside the domain [{lo}, {hi}]")
         scale = n / (hi - lo)
         cells.append((_snap((b0 - lo) * scale, "lo", a), _snap((b1 - lo) * scale, "hi", a)))
     return tuple(cells)
@@ -528,5 +529,5 @@ def _snap(x: float, side: str, axis: int) -> int:
     """A block edge must be a coarse cell face."""
     k = round(x)
     if not math.isclose(x, k, abs_tol=1e-9):
-        raise ValueError(f"refinement.extent: axis {axis} {side} edge is not on a coarse cell face ({x:.6g} cells)")
+        raise InputError(f"refinement.extent: axis {axis} {side} edge is not on a coarse cell face ({x:.6g} cells)")
     return int(k)

@@ -40,6 +40,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .boundary import AbstractBoundary, GridFields, Periodic
+from .errors import InputError
 from .geometry.base import SLAB_AXIS, RowWindow
 from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost
 from .physics import Params
@@ -324,15 +325,15 @@ def _check_cut(solver: LevelSolver, parts: int, devices, at_least: int = 0) -> l
     geo = solver.geometry
     if parts > len(devices):
         hint = " (on CPU: XLA_FLAGS=--xla_force_host_platform_device_count=N before jax starts)"
-        raise ValueError(f"parallel.devices: {parts} requested, {len(devices)} available{hint}")
+        raise InputError(f"parallel.devices: {parts} requested, {len(devices)} available{hint}")
     n = geo.shape[0]
     if n % parts:
-        raise ValueError(f"parallel.devices: {parts} does not divide the {n} cells of axis 0 (grid.n[0])")
+        raise InputError(f"parallel.devices: {parts} does not divide the {n} cells of axis 0 (grid.n[0])")
     count = n // parts
     if count % 2:
-        raise ValueError(f"parallel.devices: {parts} slabs of {count} cells: a slab needs an even number of cells")
+        raise InputError(f"parallel.devices: {parts} slabs of {count} cells: a slab needs an even number of cells")
     if count < max(solver.ghost, at_least):
-        raise ValueError(
+        raise InputError(
             f"parallel.devices: {parts} slabs of {count} cells are thinner than the {max(solver.ghost, at_least)} "
             "ghost layers"
         )

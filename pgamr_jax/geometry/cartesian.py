@@ -7,6 +7,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .. import operators
+from ..errors import InputError
 from .base import AbstractGeometry, RowWindow, _masked, rows
 from .registry import GeometrySpec, GridKey
 
@@ -25,7 +26,7 @@ class Cartesian(AbstractGeometry):
 
     def __check_init__(self):
         if not (len(self.n) == len(self.lo) == len(self.hi)):
-            raise ValueError("grid.n, grid.lo and grid.hi must have the same length")
+            raise InputError("grid.n, grid.lo and grid.hi must have the same length")
 
     @property
     def name(self) -> str:
@@ -124,7 +125,7 @@ class Cartesian(AbstractGeometry):
 def _hi_above_lo(grid) -> None:
     if not all(h > l for l, h in zip(grid.lo, grid.hi, strict=True)):
         got = f"lo={list(grid.lo)!r}, hi={list(grid.hi)!r}"
-        raise ValueError(f"grid.hi: each entry must be > the grid.lo entry, got {got}")
+        raise InputError(f"grid.hi: each entry must be > the grid.lo entry, got {got}")
 
 
 def _spec(d: int) -> GeometrySpec:

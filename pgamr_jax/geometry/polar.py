@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import operators
 from ..boundary import set_slab
+from ..errors import InputError
 from ..operators import component_sum
 from .base import AbstractGeometry, RowWindow, _masked, rows
 from .registry import GeometrySpec, GridKey
@@ -45,7 +46,7 @@ class Polar(AbstractGeometry):
 
     def __check_init__(self):
         if self.n_theta % 2:
-            raise ValueError(f"grid.n_theta: must be even (fold through the origin), got {self.n_theta}")
+            raise InputError(f"grid.n_theta: must be even (fold through the origin), got {self.n_theta}")
 
     @property
     def name(self) -> str:
@@ -122,14 +123,14 @@ class Polar(AbstractGeometry):
     def refine(self, axes):
         r_ax, t_ax = axes
         if r_ax.start != 0 or t_ax.ratio != 1:
-            raise ValueError("refinement: a polar fine block is a disc r < R_f, refined in r only")
+            raise InputError("refinement: a polar fine block is a disc r < R_f, refined in r only")
         return Polar(r_ax.n_fine, self.n_theta, r_ax.count * self.dr)
 
     def check_cut(self, count, ghost):
         """The rings of the pole filter, and their ghost layers, lie on the first slab (`_lowpass`)."""
         pole = self.pole_rows(ghost)
         if pole.size and pole[-1] >= count:  # padded row index = rings from the origin + ghost layers
-            raise ValueError(
+            raise InputError(
                 f"parallel.devices: the pole filter's {int(pole[-1]) - ghost + 1} rings and their {ghost} "
                 f"ghost layers must lie on the first slab, which has {count} rings: use fewer devices"
             )

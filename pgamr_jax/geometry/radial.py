@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import operators
+from ..errors import InputError
 from .base import AbstractGeometry, RowWindow, _masked, rows
 from .registry import GeometrySpec, GridKey
 
@@ -34,7 +35,7 @@ class Radial(AbstractGeometry):
 
     def __check_init__(self):
         if self.k not in _OMEGA:
-            raise ValueError(f"grid.k: must be 1, 2 or 3, got {self.k}")
+            raise InputError(f"grid.k: must be 1, 2 or 3, got {self.k}")
 
     @property
     def name(self) -> str:
@@ -87,7 +88,7 @@ class Radial(AbstractGeometry):
     def refine(self, axes):
         (ax,) = axes
         if ax.start != 0:
-            raise ValueError("refinement: a radial fine block starts at r = 0")
+            raise InputError("refinement: a radial fine block starts at r = 0")
         return Radial(ax.n_fine, ax.count * self.dr, self.k)
 
     def check_cut(self, count, ghost):

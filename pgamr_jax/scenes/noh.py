@@ -11,6 +11,7 @@ from .. import metrics
 from ..boundary import AxisFold, Inflow, Periodic, Reflect
 from ..config.checks import real
 from ..config.schema import ParamSpec, SceneSchema
+from ..errors import InputError
 from ..exact import noh_jump, noh_solution
 from ..geometry import Cartesian, Polar, Radial
 from ..state import State
@@ -59,7 +60,7 @@ class Noh(AbstractScene):
             return ((AxisFold(), inflow), (Periodic(), Periodic()))
         if isinstance(geometry, Cartesian):
             return tuple((Reflect() if lo == 0.0 else inflow, inflow) for lo in geometry.lo)
-        raise ValueError(f"scene 'noh' does not support geometry {geometry.name}")
+        raise InputError(f"scene 'noh' does not support geometry {geometry.name}")
 
     def initial(self, geometry, params) -> State:
         x = jnp.asarray(centres(geometry))

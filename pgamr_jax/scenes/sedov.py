@@ -18,6 +18,7 @@ from .. import metrics
 from ..boundary import Outflow, Reflect
 from ..config.checks import err, integer, real
 from ..config.schema import ParamSpec, SceneSchema
+from ..errors import InputError
 from ..exact import SedovFunctions, sedov_shock, sedov_solution
 from ..geometry import Cartesian, Radial
 from ..state import State
@@ -46,7 +47,7 @@ class Sedov(AbstractScene):
             return ((Reflect(), Outflow()),)
         if isinstance(geometry, Cartesian):
             return tuple((Reflect() if lo == 0.0 else Outflow(), Outflow()) for lo in geometry.lo)
-        raise ValueError(f"scene 'sedov' does not support geometry {geometry.name}")
+        raise InputError(f"scene 'sedov' does not support geometry {geometry.name}")
 
     def share(self, geometry) -> float:
         """The fraction of e0 that the domain holds (1/2 per Cartesian axis cut at a symmetry plane)."""
@@ -120,7 +121,10 @@ def _origin_on_grid(params, grid) -> None:
 
 def _build(p, cfg, geometry) -> Sedov:
     k = symmetry_of(geometry)
-    SedovFunctions(cfg.physics.gamma, k)  # refuses a gamma without a standard similarity solution
+    try:
+        SedovFunctions(cfg.physics.gamma, k)  # refuses a gamma without a standard similarity solution
+    except ValueError as e:
+        raise InputError(str(e)) from None
     return Sedov(p["rho0"], p["e0"], p["p0"], int(p["cells"]), k)
 
 
