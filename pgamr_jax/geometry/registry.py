@@ -14,12 +14,11 @@ checkers, so that a bad value is reported as every other config value is; the ge
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import pkgutil
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from functools import cache
 from typing import Any
 
+from ..plugins import LazyRegistry, declarations
 from .base import AbstractGeometry
 
 __all__ = ["GEOMETRY_SPECS", "GeometrySpec", "GridKey", "register", "unregister"]
@@ -80,14 +79,9 @@ class GeometrySpec:
 
 @cache
 def _discover() -> dict[str, GeometrySpec]:
-    package = __name__.rpartition(".")[0]
     found: dict[str, GeometrySpec] = {}
-    for info in sorted(pkgutil.iter_modules(importlib.import_module(package).__path__), key=lambda m: m.name):
-        if info.name in _NOT_GEOMETRIES or info.name.startswith("_"):
-            continue
-        module = importlib.import_module(f"{package}.{info.name}")
-        for spec in getattr(module, "SPECS", ()) + ((module.SPEC,) if hasattr(module, "SPEC") else ()):
-            _add(found, spec, module.__name__)
+    for spec, where in declarations(__name__.rpartition(".")[0], "SPEC", "SPECS", _NOT_GEOMETRIES):
+        _add(found, spec, where)
     return found
 
 
@@ -109,21 +103,5 @@ def unregister(name: str) -> None:
     del _discover()[name]
 
 
-class _Geometries(Mapping[str, GeometrySpec]):
-    """Read-only mapping name -> spec, filled on first use."""
-
-    def __getitem__(self, name: str) -> GeometrySpec:
-        return _discover()[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(_discover())
-
-    def __len__(self) -> int:
-        return len(_discover())
-
-    def __repr__(self) -> str:
-        return f"GEOMETRY_SPECS({', '.join(self)})"
-
-
-GEOMETRY_SPECS: Mapping[str, GeometrySpec] = _Geometries()
+GEOMETRY_SPECS: Mapping[str, GeometrySpec] = LazyRegistry(_discover, "GEOMETRY_SPECS")
 """Registry of geometries by config name, in file order."""
