@@ -4,10 +4,8 @@ limiter (the study `bench.studies.riemann_fuzz` runs 300 of them).
 The runs share one compiled loop: states, gamma and the stopping time are data, so only the first compiles.
 """
 
-import contextlib
 import math
 
-import jax
 import numpy as np
 import pytest
 
@@ -16,23 +14,6 @@ from pgamr_jax.exact import RiemannState, sample_riemann, solve_star
 from pgamr_jax.exact.random_riemann import GAMMAS, no_vacuum, random_riemann, wave_extent
 
 SEED = 2026  # the study's default seed: these are its first problems
-BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"
-
-
-@contextlib.contextmanager
-def compilations():
-    """Count backend compilations inside the block."""
-    count = [0]
-
-    def listener(event, duration, **kwargs):
-        if event == BACKEND_COMPILE:
-            count[0] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
-        yield count
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
 
 
 def test_generator_is_seeded_and_keeps_its_bounds():
@@ -84,7 +65,7 @@ def test_wave_extent_bounds_the_disturbed_region(index):
     assert p_in[0] != c.left.p and p_in[1] != c.right.p
 
 
-def test_random_riemann_problems_stay_positive_and_near_the_exact_solution():
+def test_random_riemann_problems_stay_positive_and_near_the_exact_solution(compilations):
     """Five of the study's problems at N = 100 with the positive limiter: its first four, and problem 41 (a warm
     gas moving away from a dense one at 1/8000 of its pressure), which goes unphysical in the first step without
     the particle repair. Each reaches its time (the fastest wave travelled REACH) with rho > 0 and p >= 0, and

@@ -4,30 +4,9 @@ jax reports every backend compilation to `jax.monitoring` listeners (event BACKE
 difference is a coefficient must report none, in both loops (cfl: while loop on the acoustic dt; fixed dt).
 """
 
-import contextlib
-
-import jax
 import pytest
 
 from pgamr_jax import load_config, run
-
-BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"
-
-
-@contextlib.contextmanager
-def compilations():
-    """Count backend compilations inside the block: `with compilations() as n: ...; n[0]`."""
-    count = [0]
-
-    def listener(event, duration, **kwargs):
-        if event == BACKEND_COMPILE:
-            count[0] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
-        yield count
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
 
 
 @pytest.mark.parametrize(
@@ -35,7 +14,7 @@ def compilations():
     [("sod", ["grid.n=[64]", "time.t_end=0.02"]), ("noh_radial", ["grid.n=[32]", "time.t_end=0.01"])],
     ids=["cfl-while-loop", "fixed-dt"],
 )
-def test_new_coefficients_do_not_recompile(preset, grid):
+def test_new_coefficients_do_not_recompile(preset, grid, compilations):
     first = run(load_config(preset, grid))
     assert first.failure is None
     with compilations() as n:
