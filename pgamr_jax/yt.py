@@ -2,21 +2,18 @@
 
 yt's stream frontend takes the arrays in memory: one Cartesian level is a uniform grid (`yt.load_uniform_grid`),
 two levels an AMR hierarchy (`yt.load_amr_grids`) whose refinement ratio is given per axis (a polar block is
-refined in r only). The polar grid is yt's "polar" geometry with (r, theta) bounds, so yt's own cell volumes are
-the solver's; a radial1d run is yt's "polar" (k = 2: (r, theta, z), the cylinder) or "spherical" (k = 3)
-geometry with one cell in the other axes. yt's "cylindrical" geometry is not used: its `dz` is the theta width,
-so its cell volumes come out 2 pi times too large with z on [0, 1]. yt wants three axes: the missing ones get one
-cell on [0, 1] (the polar z, the 2D Cartesian z). Where a fine level covers a coarse cell yt uses the fine data
-(its zone 2 included); the solver's own composite is the `owned` field, 1 where the cell belongs to it.
+refined in r only). Each geometry declares its yt layout (`GeometrySpec.yt_axes`): the polar grid is yt's "polar"
+geometry with (r, theta) bounds, so yt's own cell volumes are the solver's. yt wants three axes: the missing ones
+get one cell. Where a fine level covers a coarse cell yt uses the fine data (its zone 2 included); the solver's own
+composite is the `owned` field, 1 where the cell belongs to it.
 
 Fields (code units, the solver is dimensionless): `density`, `pressure`, `specific_thermal_energy`, `volume`
-(the solver's cell volume), `owned`, and the Cartesian velocity `velocity_x`, `velocity_y` (radial1d:
-`velocity_r`).
+(the solver's cell volume), `owned`, and the velocity named by the geometry's first coordinates (`velocity_x`,
+`velocity_y`; radial1d: `velocity_r`).
 """
 
 from __future__ import annotations
 
-import math
 import os
 
 try:
@@ -27,6 +24,7 @@ except ModuleNotFoundError:  # Python 3.10
 import numpy as np
 
 from . import io
+from .geometry.registry import GEOMETRY_SPECS
 
 __all__ = ["load"]
 
@@ -40,38 +38,20 @@ _UNITS = {
 }
 
 
-def _symmetry(snap: io.Snapshot) -> int:
-    """radial1d's k (1 planar, 2 cylindrical, 3 spherical) from the snapshot's resolved config (default 2)."""
-    return int(tomllib.loads(snap.config).get("grid", {}).get("k", 2))
-
-
 def _layout(snap: io.Snapshot) -> tuple[str, np.ndarray, list[np.ndarray]]:
-    """yt geometry name, the domain bounds (3, 2) and each level's bounds (3, 2) in yt's axis order."""
+    """yt geometry name, the domain bounds (3, 2) and each level's bounds (3, 2) in yt's axis order, from the
+    geometry's declared `GeometrySpec.yt_axes`."""
     geometry = snap.levels[0].geometry
-    bounds = []
+    spec = GEOMETRY_SPECS.get(geometry)
+    if spec is None or spec.yt_axes is None:
+        raise io.SnapshotError(f"geometry {geometry!r} has no yt layout")
+    grid = tomllib.loads(snap.config).get("grid", {})
+    name, bounds = "", []
     for k, level in enumerate(snap.levels):
         if level.nodes is None:
             raise io.SnapshotError(f"level{k} has no mesh (node coordinates): written before they were stored")
-        nodes = np.asarray(level.nodes)
-        if geometry in ("cartesian1d", "cartesian2d"):
-            axes = [[nodes[..., a].min(), nodes[..., a].max()] for a in range(nodes.shape[-1])]
-            axes += [[0.0, 1.0]] * (3 - len(axes))
-        elif geometry == "polar2d":
-            axes = [[0.0, float(np.hypot(nodes[..., 0], nodes[..., 1]).max())], [0.0, 2 * math.pi], [0.0, 1.0]]
-        elif geometry == "radial1d":
-            r_max = float(nodes[..., 0].max())
-            axes = {
-                1: [[0.0, r_max], [0.0, 1.0], [0.0, 1.0]],
-                2: [[0.0, r_max], [0.0, 2 * math.pi], [0.0, 1.0]],
-                3: [[0.0, r_max], [0.0, math.pi], [0.0, 2 * math.pi]],
-            }[_symmetry(snap)]
-        else:
-            raise io.SnapshotError(f"geometry {geometry!r} has no yt layout")
+        name, axes = spec.yt_axes(np.asarray(level.nodes), grid)
         bounds.append(np.asarray(axes, dtype=np.float64))
-    if geometry == "radial1d":
-        name = {1: "cartesian", 2: "polar", 3: "spherical"}[_symmetry(snap)]
-    else:
-        name = "polar" if geometry == "polar2d" else "cartesian"
     return name, bounds[0], bounds
 
 
@@ -89,7 +69,7 @@ def _fields(level: io.LevelData) -> dict[str, tuple[np.ndarray, str]]:
         "volume": (cube(level.volume), _UNITS["volume"]),
         "owned": (cube(level.owned), _UNITS["owned"]),
     }
-    names = ("velocity_r",) if level.geometry == "radial1d" else ("velocity_x", "velocity_y")
+    names = tuple(f"velocity_{c}" for c in GEOMETRY_SPECS[level.geometry].coords)
     for a, name in enumerate(names[: level.u.shape[-1]]):
         out[name] = (cube(level.u[..., a]), _UNITS["velocity"])
     return out

@@ -128,6 +128,13 @@ def _hi_above_lo(grid) -> None:
         raise InputError(f"grid.hi: each entry must be > the grid.lo entry, got {got}")
 
 
+def _yt_axes(nodes, grid) -> tuple[str, list[list[float]]]:
+    """yt's Cartesian layout: the nodes' extent per axis, one cell on [0, 1] along the axes yt has beyond ours."""
+    nodes = np.asarray(nodes)
+    axes = [[float(nodes[..., a].min()), float(nodes[..., a].max())] for a in range(nodes.shape[-1])]
+    return "cartesian", axes + [[0.0, 1.0]] * (3 - len(axes))
+
+
 def _spec(d: int) -> GeometrySpec:
     return GeometrySpec(
         name=f"cartesian{d}d",
@@ -139,6 +146,7 @@ def _spec(d: int) -> GeometrySpec:
         coords=("x", "y")[:d],
         example={"n": [8] * d, "lo": [0.0] * d, "hi": [1.0] * d},
         check=_hi_above_lo,
+        yt_axes=_yt_axes,
     )
 
 

@@ -293,6 +293,12 @@ class Polar(AbstractGeometry):
         return 1.0 / jnp.max(_masked(rate, mask))
 
 
+def _yt_axes(nodes, grid) -> tuple[str, list[list[float]]]:
+    """yt's "polar" geometry, (r, theta, z): the nodes' outer radius, the full turn, one cell on [0, 1] in z."""
+    nodes = np.asarray(nodes)
+    return "polar", [[0.0, float(np.hypot(nodes[..., 0], nodes[..., 1]).max())], [0.0, 2 * math.pi], [0.0, 1.0]]
+
+
 SPEC = GeometrySpec(
     name="polar2d",
     description="the disc r < r_max in (r, theta) cells, cell-centred in r, theta periodic",
@@ -306,4 +312,5 @@ SPEC = GeometrySpec(
     coords=("x", "y", "r", "theta"),
     example={"n": [8], "r_max": 1.0, "n_theta": 8},
     mapped=True,
+    yt_axes=_yt_axes,
 )

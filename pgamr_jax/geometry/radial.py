@@ -135,6 +135,19 @@ class Radial(AbstractGeometry):
         return self.dr / jnp.max(_masked(jnp.abs(u[0]) + c, mask))
 
 
+def _yt_axes(nodes, grid) -> tuple[str, list[list[float]]]:
+    """yt's geometry of the symmetry k (1 planar, 2 cylindrical as yt's "polar", 3 spherical), one cell in the
+    other axes. yt's "cylindrical" is not used: its dz is the theta width, so its cell volumes come out 2 pi too
+    large with z on [0, 1]."""
+    r_max = float(np.asarray(nodes)[..., 0].max())
+    k = int(grid.get("k", 2))
+    if k == 1:
+        return "cartesian", [[0.0, r_max], [0.0, 1.0], [0.0, 1.0]]
+    if k == 2:
+        return "polar", [[0.0, r_max], [0.0, 2 * math.pi], [0.0, 1.0]]
+    return "spherical", [[0.0, r_max], [0.0, math.pi], [0.0, 2 * math.pi]]
+
+
 SPEC = GeometrySpec(
     name="radial1d",
     description="the 1D model of a planar (k = 1), cylindrical (k = 2) or spherical (k = 3) symmetric scene",
@@ -148,4 +161,5 @@ SPEC = GeometrySpec(
     coords=("r",),
     example={"n": [8], "r_max": 1.0},
     mapped=True,
+    yt_axes=_yt_axes,
 )

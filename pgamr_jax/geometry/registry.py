@@ -62,6 +62,8 @@ class GeometrySpec:
     table (without ``geometry``), which the registry tests build and check every geometry with. ``like``: the
     geometry that the scenes may take this one for (a variant with the same keys and the same kind of geometry
     object): a scene that runs on ``like`` runs on this one too; None: only scenes that name this one.
+    ``yt_axes(nodes, grid)``: for the yt loader, yt's geometry name and the (3, 2) bounds in yt's axis order of a
+    level whose node coordinates are ``nodes`` (``grid``: the run's ``[grid]`` table); None: no yt layout.
     """
 
     name: str
@@ -75,6 +77,7 @@ class GeometrySpec:
     mapped: bool = False
     check: Callable[[Any], None] | None = None
     like: str | None = None
+    yt_axes: Callable[[Any, Mapping[str, Any]], tuple[str, list[list[float]]]] | None = None
 
 
 @cache
