@@ -2,11 +2,13 @@
 sub-steps of the method (ghost fill, remesh, limiter, interpolation, finite differences, ...).
 
 Each op of the compiled step carries the Python stack that created its root instruction; the innermost
-function of that stack found in `SUBSTEPS` names the op's sub-step. A fusion that mixes sub-steps is counted
+function of that stack found in `SUBSTEPS` names the op's sub-step. With `--vjp` the program profiled is the
+step's vector-Jacobian product (the recomputed forward and the transposed ops, which keep the stack of the forward
+op they transpose), so the backward pass is attributed to the same sub-steps. A fusion that mixes sub-steps is counted
 under its root's. Times are summed over the threads of XLA's CPU runtime, so on a machine shared with other
 work they add up to more than the step's wall time would be alone; the shares are what the profile is for.
 
-    python -m pgamr_jax.bench.profile [PRESET] [--n 512] [--steps 3] [--set KEY=VALUE ...] [--f32]
+    python -m pgamr_jax.bench.profile [PRESET] [--n 512] [--steps 3] [--set KEY=VALUE ...] [--f32] [--vjp]
 """
 
 from __future__ import annotations
@@ -54,6 +56,10 @@ SUBSTEPS: dict[str, str] = {
     "hyperviscosity": "hyperviscosity",
     "repair_particles": "particle repair",
     "_repair": "particle repair",
+    "corrected": "volume defect",
+    "computed_apart": "computed apart (cond)",
+    "guarded_step": "guard",
+    "_first_bad": "guard",
     "step": "step (other)",
 }
 """Innermost function name -> sub-step (first match walking out from the op's own frame)."""
@@ -152,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--f32", action="store_true", help="float32 instead of float64")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--vjp", action="store_true", help="profile the step's VJP (cotangent: the state) instead")
     args = ap.parse_args(argv)
     import jax
 
@@ -165,9 +172,18 @@ def main(argv: list[str] | None = None) -> int:
     problem = build(cfg)
     solver = problem.solver
     dt = cfg.time.dt if cfg.time.dt is not None else 1e-3
-    step = jax.jit(lambda params, state: solver.step(params, state, 0.0, dt)[0])
-    out = profile_step(step, (problem.params, problem.initial), args.steps)
-    out = {"preset": args.preset, "n": args.n, "precision": "float32" if args.f32 else "float64", **out}
+
+    def forward(params, state):
+        return solver.step(params, state, 0.0, dt)[0]
+
+    if args.vjp:
+        step = jax.jit(lambda params, state, ct: jax.vjp(forward, params, state)[1](ct))
+        call = (problem.params, problem.initial, problem.initial)
+    else:
+        step, call = jax.jit(forward), (problem.params, problem.initial)
+    out = profile_step(step, call, args.steps)
+    precision = "float32" if args.f32 else "float64"
+    out = {"preset": args.preset, "n": args.n, "precision": precision, "vjp": args.vjp, **out}
     print(json.dumps(out, indent=2))
     return 0
 

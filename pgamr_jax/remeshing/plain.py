@@ -10,11 +10,18 @@ zero-filled shift, without a pad per term). The arrays are padded with ghost lay
 layers get or lose is wrong, and the caller refills or discards them. The sum over multi-dimensional shifts is taken in
 pairs {s, t} = {(a, b), (b, a)}, so that a scene symmetric about the diagonal stays symmetric to the last bit
 (floating-point addition is commutative, not associative).
+
+Derivatives. Remeshing and interpolation with the same weights are each other's transpose in the transported
+quantity, so their derivatives are written with each other (`_gathered`): the transpose that reverse mode needs is
+then the other's static-window gather, not the sum of padded copies that transposing each window gives (one pad,
+a select per element, per shift). The derivative in the displacement is the same gather with the kernel's slope on
+one axis. Forward mode evaluates the same rules, so `jax.jvp` and `jax.grad` agree; the values are unchanged.
 """
 
 from __future__ import annotations
 
 import abc
+import functools
 import itertools
 
 import equinox as eqx
@@ -23,6 +30,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .kernels import AbstractKernel
+from .linear import linear_call
 
 
 def shift(a: Array, offset: tuple[int, ...], first_axis: int) -> Array:
@@ -144,12 +152,104 @@ def remesh(kernel: AbstractKernel, lam: Float[Array, " d *grid"], q: Float[Array
     The quantity may have leading axes (stacked fields, vector components) before the grid axes: stacking all
     fields into one array lets one set of weights serve them all.
     """
-    return symmetric_sum(_terms(kernel, kernel_weights(kernel, lam), q, +1))
+    return _gathered(kernel)[0](lam, q)
 
 
 def interpolate(kernel: AbstractKernel, lam: Float[Array, " d *grid"], f: Float[Array, " *lead *grid"]) -> Array:
     """Interpolate grid fields to the displaced particles with the same kernel weights as `remesh`."""
-    return symmetric_sum(_terms(kernel, kernel_weights(kernel, lam), f, -1))
+    return _gathered(kernel)[1](lam, f)
+
+
+def _slope_weights(kernel: AbstractKernel, lam: Array, axis: int) -> Weights:
+    """`kernel_weights` with the kernel's slope W'(s - lam) on `axis`: d/d lam_axis of the weights is minus these."""
+    w = kernel_weights(kernel, lam)
+    slope = kernel_weights(_Slope(kernel), lam)
+    return tuple(slope[a] if a == axis else w[a] for a in range(len(w)))
+
+
+def _lead_sum(a: Array, ndim: int) -> Array:
+    """Sum over the leading (stacked field) axes down to the `ndim` grid axes."""
+    return jnp.sum(a, axis=tuple(range(a.ndim - ndim))) if a.ndim > ndim else a
+
+
+@functools.cache
+def _gathered(kernel: AbstractKernel):
+    """remesh(lam, q) and interpolate(lam, f) for one kernel, with their derivatives written as gathers.
+
+    In q (f) each is linear with the other as its transpose (`linear_call`). In lam: remesh's tangent is
+    -sum_a remesh with the slope on axis a of q lam_dot_a (a linear map whose transpose is the interpolation
+    with that slope, times q); interpolation's is -sum_a lam_dot_a interp_a'(f), elementwise in lam_dot.
+    """
+
+    def remesh_w(w: Weights, q):
+        return symmetric_sum(_terms(kernel, w, q, +1))
+
+    def interp_w(w: Weights, f):
+        return symmetric_sum(_terms(kernel, w, f, -1))
+
+    def remesh_lin(lam, q):
+        return remesh_w(kernel_weights(kernel, lam), q)
+
+    def interp_lin(lam, f):
+        return interp_w(kernel_weights(kernel, lam), f)
+
+    def remesh_slope(res, lam_dot):
+        lam, q = res
+        terms = [remesh_w(_slope_weights(kernel, lam, a), q * lam_dot[a]) for a in range(lam.shape[0])]
+        return -functools.reduce(jnp.add, terms)
+
+    def remesh_slope_t(res, ct):
+        lam, q = res
+        d = lam.shape[0]
+        return -jnp.stack([_lead_sum(q * interp_w(_slope_weights(kernel, lam, a), ct), d) for a in range(d)])
+
+    @jax.custom_jvp
+    def remesh_fn(lam, q):
+        return remesh_lin(lam, q)
+
+    @remesh_fn.defjvp
+    def _(primals, tangents):
+        lam, q = primals
+        lam_dot, q_dot = tangents
+        out = remesh_fn(lam, q)
+        t = linear_call(remesh_lin, interp_lin, lam, q_dot) + linear_call(
+            remesh_slope, remesh_slope_t, (lam, q), lam_dot
+        )
+        return out, t
+
+    @jax.custom_jvp
+    def interp_fn(lam, f):
+        return interp_lin(lam, f)
+
+    @interp_fn.defjvp
+    def _(primals, tangents):
+        lam, f = primals
+        lam_dot, f_dot = tangents
+        out = interp_fn(lam, f)
+        d = lam.shape[0]
+        slopes = [interp_w(_slope_weights(kernel, lam, a), f) for a in range(d)]
+        t = linear_call(interp_lin, remesh_lin, lam, f_dot) - functools.reduce(
+            jnp.add, [lam_dot[a] * slopes[a] for a in range(d)]
+        )
+        return out, t
+
+    return remesh_fn, interp_fn
+
+
+class _Slope(eqx.Module):
+    """The derivative W' of a kernel, evaluated as `jax.jvp` evaluates it (so its kinks give what AD gave)."""
+
+    kernel: AbstractKernel
+
+    @property
+    def radius(self) -> int:
+        return self.kernel.radius
+
+    def __call__(self, x):
+        return jax.jvp(self.kernel, (x,), (jnp.ones_like(x),))[1]
+
+    def shifts(self) -> tuple[int, ...]:
+        return self.kernel.shifts()
 
 
 class AbstractRemesher(eqx.Module):

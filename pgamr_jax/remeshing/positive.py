@@ -31,6 +31,7 @@ cell volumes are given, and count the particles at their own volumes after the u
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import equinox as eqx
@@ -40,7 +41,8 @@ from jaxtyping import Array, Float
 
 from ..operators import component_sum
 from .kernels import AbstractKernel, CubicBSpline, MPrime4
-from .plain import AbstractRemesher, computed_apart, remesh, shift, symmetric_sum
+from .linear import linear_call
+from .plain import AbstractRemesher, computed_apart, pad_grid, remesh, shift, symmetric_sum, window
 from .repair import DONOR_RADIUS, REPAIR_RADIUS, repair_particles
 
 EPS = 0.01
@@ -85,18 +87,82 @@ def _radius(w: Array) -> int:
     return (w.shape[1] - 1) // 2
 
 
-def _shift_terms(w: Array, q: Array) -> dict[tuple[int, ...], Array]:
-    """The terms shift(W_key * q, key) of remeshing with stacked weights."""
-    ndim = w.shape[0]
-    lead = q.ndim - ndim
+def _shift_terms(w: Array, q: Array) -> Array:
+    """Remeshing with stacked weights: the sum of shift(W_key * q, key) over the shifts, paired by
+    `symmetric_sum`."""
     r = _radius(w)
-    out = {}
-    for key in itertools.product(range(-r, r + 1), repeat=ndim):
-        weight = w[0, key[0] + r]
-        for a in range(1, ndim):
-            weight = weight * w[a, key[a] + r]
-        out[key] = shift(weight * q, key, lead)
-    return out
+    return shifted_sum(tuple(w[a] for a in range(w.shape[0])), (-r,) * w.shape[0], q, symmetric_sum)
+
+
+def shifted_sum(weights: tuple[Array, ...], starts: tuple[int, ...], q: Array, combine) -> Array:
+    """combine({key: shift(prod_b weights[b][key_b - starts[b]] * q, key)}) over the keys of the weights' shifts.
+
+    Its derivatives are gathers (static windows of the once-padded cotangent), not the transposes of the shifts:
+    in q its transpose is sum_key W_key(j) ct[j + key]; in the weights of axis b, that gather times q summed over
+    the stacked fields, per shift of axis b. The value is the sum of the same products in the same order.
+    """
+    ndim = len(weights)
+    lead = q.ndim - ndim
+    keys = list(itertools.product(*[range(s, s + w.shape[0]) for s, w in zip(starts, weights, strict=True)]))
+    radius = max(max(abs(k) for k in key) for key in keys)
+
+    def weight(ws, key, skip=None):
+        out = None
+        for b in range(ndim):
+            if b != skip:
+                wb = ws[b][key[b] - starts[b]]
+                out = wb if out is None else out * wb
+        return out
+
+    def forward(ws, x):
+        return combine({key: shift(weight(ws, key) * x, key, lead) for key in keys})
+
+    def gathered(ct):
+        ct_pad = pad_grid(ct, radius, lead)
+        return {key: window(ct_pad, tuple(-k for k in key), lead, radius) for key in keys}
+
+    def transposed(ws, ct):
+        g = gathered(ct)
+        return functools.reduce(jnp.add, [weight(ws, key) * g[key] for key in keys])
+
+    def in_weights(b):
+        def lin(res, wb_dot):
+            ws, x = res
+            terms = []
+            for key in keys:
+                w = weight(ws, key, skip=b)
+                wk = wb_dot[key[b] - starts[b]]
+                terms.append(shift((wk if w is None else wk * w) * x, key, lead))
+            return functools.reduce(jnp.add, terms)
+
+        def lin_t(res, ct):
+            ws, x = res
+            g = gathered(ct)
+            rows: list[list[Array]] = [[] for _ in range(ws[b].shape[0])]
+            for key in keys:
+                term = x * g[key]
+                term = jnp.sum(term, axis=tuple(range(lead))) if lead else term
+                w = weight(ws, key, skip=b)
+                rows[key[b] - starts[b]].append(term if w is None else w * term)
+            return jnp.stack([functools.reduce(jnp.add, row) for row in rows])
+
+        return lin, lin_t
+
+    @jax.custom_jvp
+    def summed(ws, x):
+        return forward(ws, x)
+
+    @summed.defjvp
+    def _(primals, tangents):
+        ws, x = primals
+        ws_dot, x_dot = tangents
+        t = linear_call(forward, transposed, ws, x_dot)
+        for b in range(ndim):
+            lin, lin_t = in_weights(b)
+            t = t + linear_call(lin, lin_t, (ws, x), ws_dot[b])
+        return summed(ws, x), t
+
+    return summed(tuple(weights), q)
 
 
 def _weights(lam: Array, kernel: AbstractKernel, base: Base) -> tuple[Array, Array]:
@@ -114,22 +180,14 @@ def _fluxes(w_sharp: Array, w_smooth: Array, q: Array) -> list[Array]:
     ndim = w_sharp.shape[0]
     if ndim > 2:
         raise NotImplementedError("the symmetric flux decomposition is written for 1D and 2D grids")
-    lead = q.ndim - ndim
     r = _radius(w_sharp)
     # face weights f(s + 1/2), s = -R .. R - 1: minus the cumulative sum over shifts <= s of (sharp - base)
     face = -jnp.cumsum(w_sharp - w_smooth, axis=1)[:, : 2 * r]
     mean = 0.5 * (w_sharp + w_smooth)
     fluxes = []
     for a in range(ndim):
-        ranges = [range(-r, r) if b == a else range(-r, r + 1) for b in range(ndim)]
-        terms = {}
-        for key in itertools.product(*ranges):
-            w = None
-            for b in range(ndim):
-                wb = face[b, key[b] + r] if b == a else mean[b, key[b] + r]
-                w = wb if w is None else w * wb
-            terms[key] = shift(w * q, key, lead)
-        fluxes.append(_sum(terms, a))
+        weights = tuple(face[b] if b == a else mean[b] for b in range(ndim))
+        fluxes.append(shifted_sum(weights, (-r,) * ndim, q, functools.partial(_sum, axis=a)))
     return fluxes
 
 
@@ -272,7 +330,7 @@ def positive_remesh(
 
     def low_fluxes_and_shares(lam, u):
         w_sharp, w_smooth = _weights(lam, kernel, base)
-        low, fluxes = symmetric_sum(_shift_terms(w_smooth, u)), _fluxes(w_sharp, w_smooth, u)
+        low, fluxes = _shift_terms(w_smooth, u), _fluxes(w_sharp, w_smooth, u)
         if diffusion > 0.0:
             vol = jnp.ones_like(u[0]) if volumes is None else volumes
             exchange = [_exchange(low, vol, lam[a], a, diffusion) for a in range(ndim)]

@@ -15,12 +15,15 @@ benchmarks/results/gradients-<date>.json and prints each figure. Not a test: it 
    coefficients applied without retraining to noh_polar (2D, single level), errors before and after.
 4. One value-and-gradient through noh_polar at full size, against its forward run.
 5. Two levels: gradient check through 100 coarse steps of a radial hierarchy (ratio 8); the paper's run at the
-   start, with the calibrated coefficients and with the preset's. 6. One polar step's VJP against the step.
+   start, with the calibrated coefficients and with the preset's. 6. One polar step's VJP against the step, with the
+   gather-form derivatives of remesh and interpolation and with JAX's own, in one process.
 """
 
 import argparse
+import contextlib
 import dataclasses
 import datetime
+import itertools
 import json
 import os
 import platform
@@ -43,6 +46,7 @@ from pgamr_jax.bench.studies import RESULTS  # noqa: E402
 from pgamr_jax.calibrate import problem_loss, run_calibration, with_values  # noqa: E402
 from pgamr_jax.driver import Carry, advance  # noqa: E402
 from pgamr_jax.gradients import sqrt_checkpoints  # noqa: E402
+from pgamr_jax.remeshing import plain, positive  # noqa: E402
 from pgamr_jax.runner import build  # noqa: E402
 
 NAMES = ("c_q", "c_l", "g1", "g2", "gamma")
@@ -227,7 +231,8 @@ def two_level() -> dict:
     in r and t, as the paper's; 100 coarse steps, 800 fine sub-steps) against central differences and forward
     mode. Then the paper's run (noh_paper, polar, 150 coarse steps; exact solution: the warm one, p0 = 1e-3) at
     the textbook start, with the coefficients calibrated on radial Noh (not retrained), and with the preset's.
-    (Gradients through the polar hierarchy are not measured: a polar step's VJP costs 37x its forward on CPU.)"""
+    (Gradients through the polar hierarchy are not measured here: see `polar_step_vjp` for the cost of a polar step's
+    VJP against its forward.)"""
     radial = ["grid.n=[50]", "time.dt=0.004", "time.t_end=0.4", "refinement={ratio = 8, extent = [0.4]}"]
     out = {"gradient_check": gradient_check("calibrate_noh_radial", radial, NAMES[:4], (1e-5,))}
     cal = _calibrated_noh_radial()
@@ -243,28 +248,89 @@ def two_level() -> dict:
     return out
 
 
-def polar_step_vjp() -> dict:
-    """Why gradients through polar runs are expensive: one step's VJP against the step (noh_polar at 100 x 60)."""
+@contextlib.contextmanager
+def _automatic_remesh_derivatives():
+    """Trace remesh, interpolation and the positive limiter's shifted sums with JAX's own derivatives of their
+    stencil sums (the code before their gather-form derivatives), for a comparison in one process."""
+
+    def raw(kernel):
+        def remesh(lam, q):
+            return plain.symmetric_sum(plain._terms(kernel, plain.kernel_weights(kernel, lam), q, +1))
+
+        def interpolate(lam, f):
+            return plain.symmetric_sum(plain._terms(kernel, plain.kernel_weights(kernel, lam), f, -1))
+
+        return remesh, interpolate
+
+    def raw_shifted_sum(weights, starts, q, combine):
+        ndim = len(weights)
+        terms = {}
+        for key in itertools.product(*[range(s, s + w.shape[0]) for s, w in zip(starts, weights, strict=True)]):
+            w = None
+            for b in range(ndim):
+                wb = weights[b][key[b] - starts[b]]
+                w = wb if w is None else w * wb
+            terms[key] = plain.shift(w * q, key, q.ndim - ndim)
+        return combine(terms)
+
+    saved = plain._gathered, positive.shifted_sum
+    plain._gathered, positive.shifted_sum = raw, raw_shifted_sum
+    try:
+        yield
+    finally:
+        plain._gathered, positive.shifted_sum = saved
+
+
+def polar_step_vjp(limiters=("positive_polar", "none"), n=(100, 30), rounds: int = 5) -> dict:
+    """Why gradients through polar runs are expensive: one step's VJP against the step (noh_polar at 100 x 30),
+    with the gather-form derivatives of remesh and interpolation and with JAX's own ("automatic"), compiled and
+    timed in one process (interleaved rounds, minimum of each); compile time and XLA's flop count of each."""
     out = {}
-    for limiter in ("positive_polar", "none"):
-        problem = build(load_config("noh_polar", ["grid.n=[100]", f"numerics.limiter={limiter}"]))
+    for limiter in limiters:
+        problem = build(
+            load_config("noh_polar", [f"grid.n=[{n[0]}]", f"grid.n_theta={n[1]}", f"numerics.limiter={limiter}"])
+        )
         s0, dt = problem.initial, problem.time.dt
 
         def fwd(p, s, problem=problem, dt=dt):
             return problem.solver.step(p, s, 0.0, dt)[0]
 
-        f = jax.jit(fwd)
-        v = jax.jit(lambda p, s, ct, fwd=fwd: jax.vjp(fwd, p, s)[1](ct))
-        times = {}
-        for name, fn, args in (("step", f, (problem.params, s0)), ("vjp", v, (problem.params, s0, s0))):
-            jax.block_until_ready(fn(*args))
-            tic = time.perf_counter()
-            for _ in range(5):
-                jax.block_until_ready(fn(*args))
-            times[name] = (time.perf_counter() - tic) / 5
-        out[limiter] = {**times, "ratio": times["vjp"] / times["step"]}
+        programs = {}
+        for variant in ("gather", "automatic"):
+            with _automatic_remesh_derivatives() if variant == "automatic" else contextlib.nullcontext():
+                for name, fn, args in (
+                    ("step", fwd, (problem.params, s0)),
+                    ("vjp", lambda p, s, ct, fwd=fwd: jax.vjp(fwd, p, s)[1](ct), (problem.params, s0, s0)),
+                ):
+                    tic = time.perf_counter()
+                    compiled = jax.jit(fn).lower(*args).compile()
+                    compile_s = time.perf_counter() - tic
+                    programs[f"{variant}_{name}"] = (compiled, args, compile_s)
+        times = {k: [] for k in programs}
+        for _ in range(rounds):
+            for k, (compiled, args, _) in programs.items():
+                jax.block_until_ready(compiled(*args))
+                tic = time.perf_counter()
+                jax.block_until_ready(compiled(*args))
+                times[k].append(time.perf_counter() - tic)
+        row = {}
+        for k, (compiled, _, compile_s) in programs.items():
+            row[k] = {
+                "wall_s_min": min(times[k]),
+                "compile_s": compile_s,
+                "flops": compiled.cost_analysis().get("flops"),
+            }
+        for variant in ("gather", "automatic"):
+            row[f"{variant}_ratio"] = row[f"{variant}_vjp"]["wall_s_min"] / row[f"{variant}_step"]["wall_s_min"]
+        out[limiter] = row
         print(
-            f"  polar step ({limiter}): {times['step']:.4f} s, VJP {times['vjp']:.4f} s ({out[limiter]['ratio']:.0f}x)"
+            f"  polar step VJP ({limiter}): "
+            + ", ".join(
+                f"{k} {v['wall_s_min'] * 1e3:.1f} ms (compile {v['compile_s']:.0f} s)"
+                for k, v in row.items()
+                if isinstance(v, dict)
+            )
+            + f"; ratios gather {row['gather_ratio']:.1f}x, automatic {row['automatic_ratio']:.1f}x"
         )
     return out
 

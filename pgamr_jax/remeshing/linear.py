@@ -1,0 +1,55 @@
+"""`linear_call` (a linear map evaluated with a transpose written by hand), made batchable.
+
+`jax.custom_derivatives.linear_call(f, f_t, res, x)` evaluates `f(res, x)`, linear in `x`, and reverse mode
+transposes it by calling `f_t(res, ct)` instead of transposing f's operations one by one: the remesh and the
+interpolation use it to be each other's transpose. JAX gives the primitive no batching rule, so `jax.vmap` of
+anything that calls it (and `jax.jacfwd`, which is a vmap of `jax.jvp`) fails. The rule registered here batches it
+as a linear call again: every operand is moved (or broadcast) to a leading batch axis, the map is batched with all
+operands batched, and its transpose with its own constants unbatched and the residuals and cotangents batched, so
+that a batched map still transposes with the hand-written transpose.
+
+It reaches into JAX's internals (`jax._src`): the primitive and the batching interpreter. The project pins the JAX
+versions it is tested with; `tests/remeshing/test_linear.py` checks vmap, jacfwd, and vmap of gradients against the
+same functions without the rule.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from jax._src.custom_derivatives import linear_call, linear_call_p
+from jax._src.interpreters import batching
+
+__all__ = ["linear_call"]
+
+
+def _batched_linear_call(axis_data, args, dims, *, callee, transpose_thunk, num_callee_consts, num_res):
+    if all(d is None for d in dims):
+        out = linear_call_p.bind(
+            *args,
+            callee=callee,
+            transpose_thunk=transpose_thunk,
+            num_callee_consts=num_callee_consts,
+            num_res=num_res,
+        )
+        return out, [None] * len(out)
+    args = [batching.bdim_at_front(x, d, axis_data.size) for x, d in zip(args, dims, strict=True)]
+    batched_callee, _ = batching.batch_jaxpr(callee, axis_data, [True] * len(args), instantiate=True)
+
+    @functools.cache
+    def batched_transpose():
+        transpose, consts = transpose_thunk()
+        in_batched = [False] * len(consts) + [True] * (len(transpose.in_avals) - len(consts))
+        return batching.batch_jaxpr(transpose, axis_data, in_batched, instantiate=True)[0], consts
+
+    out = linear_call_p.bind(
+        *args,
+        callee=batched_callee,
+        transpose_thunk=batched_transpose,
+        num_callee_consts=num_callee_consts,
+        num_res=num_res,
+    )
+    return out, [0] * len(out)
+
+
+batching.fancy_primitive_batchers.setdefault(linear_call_p, _batched_linear_call)
