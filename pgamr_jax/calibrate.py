@@ -216,18 +216,12 @@ class Objective(eqx.Module):
         return total, (jnp.stack(losses), jnp.stack(ok))
 
 
-def _checked_run(cfg: Config, where: str) -> Config:
-    if cfg.time.dt is None:
-        raise ConfigError(f"{where}time.cfl: calibration needs a fixed time.dt (the step count must be static)")
-    return cfg
-
-
 def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Problem]]:
     """The objective of a calibration config, its start values, and the problems of its runs."""
     cal: CalibrateConfig = cfg.calibrate
     if cal is None:
         raise ConfigError("calibrate: missing (a calibration config is a run config with a [calibrate] table)")
-    runs = [(_checked_run(cfg, ""), cal.weight, cal.loss, cal.reference, "calibrate.")]  # ..., where its reference is
+    runs = [(cfg, cal.weight, cal.loss, cal.reference, "calibrate.")]  # ..., where its reference is
     for i, also in enumerate(cal.also):
         where = f"calibrate.also[{i}]: "
         try:
@@ -237,7 +231,7 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
         if other.precision.x64 != cfg.precision.x64:
             raise ConfigError(f"{where}precision.x64: must match the calibration config's ({cfg.precision.x64})")
         runs.append(
-            (_checked_run(other, where), also.weight, also.loss or cal.loss, also.reference, f"calibrate.also[{i}].")
+            (other, also.weight, also.loss or cal.loss, also.reference, f"calibrate.also[{i}].")
         )
     start = {n: float(cfg.physics.gamma if n == "gamma" else getattr(cfg.viscosity, n)) for n in cal.params}
     segment = cal.segment or None

@@ -110,17 +110,36 @@ def test_calibrate_command_writes_its_outputs_and_run_takes_best_toml(tmp_path):
     assert summary["start"]["runs"][0]["errors"]["l1_rho"] > ran["errors"]["l1_rho"]
 
 
+def test_calibrate_command_takes_a_cfl_run(tmp_path):
+    """A CFL-controlled calibration (the checkpointed loop with its step bound) lowers the loss, and its best loss
+    is the production run's error at the best coefficients (the plain while loop, the same steps)."""
+    tiny = ["grid.n=[64]", "time.cfl=0.4"]
+    out = tmp_path / "cal"
+    args = [f"--set={o}" for o in tiny] + ["--set=calibrate.iterations=2", "--quiet"]
+    rc, stdout, stderr = run_main(["calibrate", "calibrate_sod", "--out", str(out), *args])
+    assert rc == 0, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["best"]["loss"] < summary["start"]["loss"]
+    run_out = tmp_path / "run"
+    rc, stdout, stderr = run_main(
+        ["run", "calibrate_sod", "--params", str(out / "best.toml"), "--out", str(run_out), "--quiet"]
+        + [f"--set={o}" for o in tiny]
+    )
+    assert rc == 0, stderr
+    ran = json.loads((run_out / "summary.json").read_text())
+    assert ran["errors"]["l1_rho"] == pytest.approx(summary["best"]["loss"], rel=1e-10)
+
+
 @pytest.mark.parametrize(
     "argv, key",
     [
         (["calibrate", "sod"], "calibrate: missing"),
-        (["calibrate", "calibrate_sod", "--set", "time.cfl=0.4"], "time.cfl"),
         (["calibrate", "calibrate_sod", "--set", "calibrate.loss=rel_l1_rho"], "calibrate.loss"),
         (["calibrate", "calibrate_multi", "--set", "calibrate.also=[{config = 'nope'}]"], "calibrate.also[0]"),
         (["calibrate", "calibrate_sod", "--set", "calibrate.optimizer=lbfgs"], "calibrate.optimizer"),
         (["run", "sod", "--params", "/nonexistent/best.toml"], "best.toml"),
     ],
-    ids=["no-table", "cfl", "loss-scene", "also-config", "optimizer", "params-file"],
+    ids=["no-table", "loss-scene", "also-config", "optimizer", "params-file"],
 )
 def test_bad_calibration_input_is_one_line_exit_2(argv, key, tmp_path):
     rc, stdout, stderr = run_main([*argv, "--out", str(tmp_path / "o"), "--quiet"])
