@@ -11,6 +11,9 @@ a coefficient is softplus(z) (gamma: 1 + softplus(z)), smooth and positive, so n
 Softplus never reaches 0, so a start at 0 (the textbook g1 = g2 = 0) begins at `floor` instead. Each iteration
 is one compiled value-and-gradient of the whole objective; an iteration whose runs fail (the guard fired) is
 rejected: the variables go back and the step is halved.
+
+The module is longer than most because it holds the whole `pgamr calibrate` workflow (objective, reference target,
+optimiser loop, outputs), each part used only by the next.
 """
 
 from __future__ import annotations

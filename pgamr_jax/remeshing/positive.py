@@ -27,6 +27,9 @@ flux and not by a fixed fraction per remesh). Its net flux c min(V) (U_j / V_j -
 conserved densities, so it vanishes for a uniform state on any grid; it is a flux, so
 sharp = base - sum_a D_a(Phi_a - X_a) keeps the flux-corrected form. The local bounds compare densities when the
 cell volumes are given, and count the particles at their own volumes after the update.
+
+The module is longer than most because the face fluxes, their gather-form derivatives (`shifted_sum`, see
+plain.py), the exchange and the bounds are one limited remesh, built and checked together.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ benchmarks/results/gradients-<date>.json and prints each figure. Not a test: it 
 4. One value-and-gradient through noh_polar at full size, against its forward run.
 5. Two levels: gradient check through 100 coarse steps of a radial hierarchy (ratio 8); the paper's run at the
    start, with the calibrated coefficients and with the preset's. 6. One polar step's VJP against the step, with the
-   gather-form derivatives of remesh and interpolation and with JAX's own, in one process.
+   gather-form derivatives of remesh and interpolation and with JAX's own, in one process. 7. The paper's two-level
+   run (calibrate_noh_paper, whole and cut to 20 coarse steps): one value-and-gradient against the forward.
 """
 
 import argparse
@@ -226,6 +227,47 @@ def polar_gradient() -> dict:
     return out
 
 
+def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
+    """The paper's two-level run as `pgamr calibrate calibrate_noh_paper` differentiates it (150 coarse steps, fixed
+    dt, every step a checkpoint): one value-and-gradient against the production forward, compiled and timed in one
+    process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program."""
+    problem = build(load_config("calibrate_noh_paper", list(overrides)))
+    loss = problem_loss(problem, "rel_l1_rho")
+    carry0 = Carry.start(problem.initial)
+    fns = {
+        "forward_production": jax.jit(lambda p: advance(problem.solver, p, carry0, problem.time)),
+        "value_and_grad": jax.jit(jax.value_and_grad(lambda p: loss(p)[0])),
+    }
+    out: dict = {"config": "calibrate_noh_paper", "overrides": list(overrides), "programs": {}}
+    compiled = {}
+    for name, fn in fns.items():
+        tic = time.perf_counter()
+        compiled[name] = fn.lower(problem.params).compile()
+        m = compiled[name].memory_analysis()
+        out["programs"][name] = {
+            "compile_s": time.perf_counter() - tic,
+            "xla_total_bytes": m.temp_size_in_bytes + m.argument_size_in_bytes + m.output_size_in_bytes,
+        }
+        jax.block_until_ready(compiled[name](problem.params))
+    times = {name: [] for name in compiled}
+    for _ in range(rounds):
+        for name, c in compiled.items():
+            tic = time.perf_counter()
+            jax.block_until_ready(c(problem.params))
+            times[name].append(time.perf_counter() - tic)
+    for name, row in out["programs"].items():
+        row["wall_s_min"] = min(times[name])
+    fwd, vg = out["programs"]["forward_production"], out["programs"]["value_and_grad"]
+    out["time_ratio"] = vg["wall_s_min"] / fwd["wall_s_min"]
+    out["xla_memory_ratio"] = vg["xla_total_bytes"] / fwd["xla_total_bytes"]
+    print(
+        f"  calibrate_noh_paper {' '.join(overrides)}: forward {fwd['wall_s_min']:.2f} s (compile "
+        f"{fwd['compile_s']:.0f} s), value and gradient {vg['wall_s_min']:.2f} s (compile {vg['compile_s']:.0f} s): "
+        f"{out['time_ratio']:.1f}x; XLA buffers {out['xla_memory_ratio']:.1f}x"
+    )
+    return out
+
+
 def two_level() -> dict:
     """Two levels. Gradients through the hierarchy on radial Noh (coarse dr = 1/50, a fine block r < 0.4 at ratio 8
     in r and t, as the paper's; 100 coarse steps, 800 fine sub-steps) against central differences and forward
@@ -353,6 +395,8 @@ SECTIONS = {
     "polar_gradient": polar_gradient,
     "two_level": two_level,
     "polar_step_vjp": polar_step_vjp,
+    "paper_gradient": paper_gradient,
+    "paper_gradient_20_steps": lambda: paper_gradient(("time.t_end=0.08",)),
 }
 
 
