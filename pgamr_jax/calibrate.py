@@ -233,9 +233,7 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
             raise ConfigError(f"{where}{err}") from None
         if other.precision.x64 != cfg.precision.x64:
             raise ConfigError(f"{where}precision.x64: must match the calibration config's ({cfg.precision.x64})")
-        runs.append(
-            (other, also.weight, also.loss or cal.loss, also.reference, f"calibrate.also[{i}].")
-        )
+        runs.append((other, also.weight, also.loss or cal.loss, also.reference, f"calibrate.also[{i}]."))
     start = {n: float(cfg.physics.gamma if n == "gamma" else getattr(cfg.viscosity, n)) for n in cal.params}
     segment = cal.segment or None
     problems, terms = [], []

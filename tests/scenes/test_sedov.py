@@ -239,9 +239,10 @@ def test_quarter_domain_sedov_is_symmetric_and_conservative():
     """sedov_2d at 40^2 (h = 0.025) to t = 0.3, compiled without fused multiply-adds (XLA_FLAGS caps the CPU
     instruction set at AVX, in a fresh process: the flag is read when the backend starts). Symmetry about x = y
     to the last bit; mass and energy kept to round-off (symmetry planes, gas at rest at the outer edges); L1(rho)
-    <= 0.08, the shock within a cell of the exact 0.411 and the ring-averaged peak at least 2.4 (measured 0.075,
-    0.425 and 2.66). With fused multiply-adds a * b + c * d rounds one product and not the other, so the x and y
-    parts of a sum round differently at 1e-16, and the discrete choices of the limiter and the repair in the
+    <= 0.07, the shock within a cell of the exact 0.411 and the ring-averaged peak at least 2.55 (measured at the
+    preset's cfl 0.8: 0.061, 0.425 and 2.72; at cfl 0.4, twice the steps, L1 was 0.075: the bound catches that).
+    With fused multiply-adds a * b + c * d rounds one product and not the other, so the x and y parts of a sum
+    round differently at 1e-16, and the discrete choices of the limiter and the repair in the
     near-vacuum centre amplify that (to about 1e-4 .. 1e-3 at t = 0.3): the method itself is symmetric."""
     env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_cpu_max_isa=AVX").strip())
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
@@ -253,7 +254,7 @@ def test_quarter_domain_sedov_is_symmetric_and_conservative():
     before, after = err["before"], err["after"]
     assert abs(after[0] - before[0]) <= 1e-12 * before[0] and abs(after[-1] - before[-1]) <= 1e-12 * before[-1]
     assert err["asymmetry"] == 0.0, err
-    assert err["l1_rho"] <= 0.08 and err["peak_rho"] >= 2.4, err
+    assert err["l1_rho"] <= 0.07 and err["peak_rho"] >= 2.55, err
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 0.025, err
     assert math.isclose(err["shock_radius_exact"], 0.75 * 0.3**0.5, rel_tol=1e-4)
 
