@@ -410,7 +410,8 @@ class TwoLevel(AbstractStepper):
             return (fine, info), None
 
         ks = jnp.arange(n, dtype=levels.fine.rho.dtype)
-        (fine_new, info), _ = jax.lax.scan(sub, (levels.fine, info_c), ks)
+        # reverse mode keeps each sub-step's carry and recomputes its inside, instead of the residuals of all of them
+        (fine_new, info), _ = jax.lax.scan(jax.checkpoint(sub), (levels.fine, info_c), ks)
         restricted = self.restrict_into(params, coarse_new, fine_new, t + dt)
         if self.conservative:
             restricted = self.reflux(restricted, levels.coarse, coarse_new, self.fine_gain(levels.fine, fine_new))
