@@ -80,11 +80,27 @@ def test_objective_sums_its_weighted_runs_and_the_loop_lowers_it():
     assert all(v[n] > 0.0 for v in history.values for n in start)
 
 
-def test_calibrate_command_writes_its_outputs_and_run_takes_best_toml(tmp_path):
-    out = tmp_path / "cal"
-    args = [f"--set={o}" for o in SOD_TINY] + ["--set=calibrate.iterations=2", "--quiet"]
+def _calibrate(out, overrides):
+    """`pgamr calibrate calibrate_sod` for 2 iterations into `out`: its stdout and its summary.json."""
+    args = [f"--set={o}" for o in overrides] + ["--set=calibrate.iterations=2", "--quiet"]
     rc, stdout, stderr = run_main(["calibrate", "calibrate_sod", "--out", str(out), *args])
     assert rc == 0, stderr
+    return stdout, json.loads((out / "summary.json").read_text())
+
+
+def _run_best(out, run_out, overrides):
+    """`pgamr run calibrate_sod --params out/best.toml` into `run_out`: its summary.json."""
+    rc, stdout, stderr = run_main(
+        ["run", "calibrate_sod", "--params", str(out / "best.toml"), "--out", str(run_out), "--quiet"]
+        + [f"--set={o}" for o in overrides]
+    )
+    assert rc == 0, stderr
+    return json.loads((run_out / "summary.json").read_text())
+
+
+def test_calibrate_command_writes_its_outputs_and_run_takes_best_toml(tmp_path):
+    out = tmp_path / "cal"
+    stdout, summary = _calibrate(out, SOD_TINY)
     assert len(stdout.strip().splitlines()) == 1 and "% lower" in stdout
     with h5py.File(out / "history.h5") as f:
         for name in ("loss", "grad_norm", "ok", "c_q", "c_l", "g1", "g2", "grad_c_q"):
@@ -92,19 +108,12 @@ def test_calibrate_command_writes_its_outputs_and_run_takes_best_toml(tmp_path):
         loss = f["loss"][()]
         assert "calibrate" in f.attrs["config"]
     assert (out / "history.png").read_bytes()[:8] == PNG_MAGIC
-    summary = json.loads((out / "summary.json").read_text())
     best = summary["best"]
     assert best["loss"] == pytest.approx(float(np.min(loss)), rel=1e-14)
     assert summary["start"]["values"]["g1"] == 0.0
     # the summary's metrics (from the differentiable scan) are those of the production run (a while loop, fused
     # differently by XLA: 1e-11 measured in test_gradients) at the best coefficients
-    run_out = tmp_path / "run"
-    rc, stdout, stderr = run_main(
-        ["run", "calibrate_sod", "--params", str(out / "best.toml"), "--out", str(run_out), "--quiet"]
-        + [f"--set={o}" for o in SOD_TINY]
-    )
-    assert rc == 0, stderr
-    ran = json.loads((run_out / "summary.json").read_text())
+    ran = _run_best(out, tmp_path / "run", SOD_TINY)
     assert ran["errors"]["l1_rho"] == pytest.approx(best["runs"][0]["errors"]["l1_rho"], rel=1e-10)
     assert ran["errors"]["l1_rho"] == pytest.approx(best["loss"], rel=1e-10)  # the loss is that L1
     assert summary["start"]["runs"][0]["errors"]["l1_rho"] > ran["errors"]["l1_rho"]
@@ -115,18 +124,9 @@ def test_calibrate_command_takes_a_cfl_run(tmp_path):
     is the production run's error at the best coefficients (the plain while loop, the same steps)."""
     tiny = ["grid.n=[64]", "time.cfl=0.4"]
     out = tmp_path / "cal"
-    args = [f"--set={o}" for o in tiny] + ["--set=calibrate.iterations=2", "--quiet"]
-    rc, stdout, stderr = run_main(["calibrate", "calibrate_sod", "--out", str(out), *args])
-    assert rc == 0, stderr
-    summary = json.loads((out / "summary.json").read_text())
+    _, summary = _calibrate(out, tiny)
     assert summary["best"]["loss"] < summary["start"]["loss"]
-    run_out = tmp_path / "run"
-    rc, stdout, stderr = run_main(
-        ["run", "calibrate_sod", "--params", str(out / "best.toml"), "--out", str(run_out), "--quiet"]
-        + [f"--set={o}" for o in tiny]
-    )
-    assert rc == 0, stderr
-    ran = json.loads((run_out / "summary.json").read_text())
+    ran = _run_best(out, tmp_path / "run", tiny)
     assert ran["errors"]["l1_rho"] == pytest.approx(summary["best"]["loss"], rel=1e-10)
 
 

@@ -16,11 +16,32 @@ same functions without the rule.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 
+import jax
 from jax._src.custom_derivatives import linear_call, linear_call_p
 from jax._src.interpreters import batching
 
-__all__ = ["linear_call"]
+__all__ = ["linear_call", "linear_in_second"]
+
+
+def linear_in_second(f: Callable, f_t: Callable, add_first: Callable) -> Callable:
+    """f(a, b), linear in b with the transpose f_t(a, ct), as a `jax.custom_jvp`: the tangent in b is
+    `linear_call(f, f_t, a, b_dot)`, so reverse mode transposes it with f_t; `add_first(a, b, a_dot, t)` adds the
+    tangent in a to that tangent t (it chooses the order of the sum, so a caller's bits stay its own)."""
+
+    @jax.custom_jvp
+    def fn(a, b):
+        return f(a, b)
+
+    @fn.defjvp
+    def _(primals, tangents):
+        a, b = primals
+        a_dot, b_dot = tangents
+        out = fn(a, b)
+        return out, add_first(a, b, a_dot, linear_call(f, f_t, a, b_dot))
+
+    return fn
 
 
 def _batched_linear_call(axis_data, args, dims, *, callee, transpose_thunk, num_callee_consts, num_res):

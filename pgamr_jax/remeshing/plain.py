@@ -30,7 +30,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .kernels import AbstractKernel
-from .linear import linear_call
+from .linear import linear_call, linear_in_second
 
 
 def shift(a: Array, offset: tuple[int, ...], first_axis: int) -> Array:
@@ -203,36 +203,15 @@ def _gathered(kernel: AbstractKernel):
         d = lam.shape[0]
         return -jnp.stack([_lead_sum(q * interp_w(_slope_weights(kernel, lam, a), ct), d) for a in range(d)])
 
-    @jax.custom_jvp
-    def remesh_fn(lam, q):
-        return remesh_lin(lam, q)
+    def remesh_add_lam(lam, q, lam_dot, t):
+        return t + linear_call(remesh_slope, remesh_slope_t, (lam, q), lam_dot)
 
-    @remesh_fn.defjvp
-    def _(primals, tangents):
-        lam, q = primals
-        lam_dot, q_dot = tangents
-        out = remesh_fn(lam, q)
-        t = linear_call(remesh_lin, interp_lin, lam, q_dot) + linear_call(
-            remesh_slope, remesh_slope_t, (lam, q), lam_dot
-        )
-        return out, t
+    def interp_add_lam(lam, f, lam_dot, t):
+        slopes = [interp_w(_slope_weights(kernel, lam, a), f) for a in range(lam.shape[0])]
+        return t - functools.reduce(jnp.add, [lam_dot[a] * slopes[a] for a in range(lam.shape[0])])
 
-    @jax.custom_jvp
-    def interp_fn(lam, f):
-        return interp_lin(lam, f)
-
-    @interp_fn.defjvp
-    def _(primals, tangents):
-        lam, f = primals
-        lam_dot, f_dot = tangents
-        out = interp_fn(lam, f)
-        d = lam.shape[0]
-        slopes = [interp_w(_slope_weights(kernel, lam, a), f) for a in range(d)]
-        t = linear_call(interp_lin, remesh_lin, lam, f_dot) - functools.reduce(
-            jnp.add, [lam_dot[a] * slopes[a] for a in range(d)]
-        )
-        return out, t
-
+    remesh_fn = linear_in_second(remesh_lin, interp_lin, remesh_add_lam)
+    interp_fn = linear_in_second(interp_lin, remesh_lin, interp_add_lam)
     return remesh_fn, interp_fn
 
 

@@ -44,7 +44,7 @@ from jaxtyping import Array, Float
 
 from ..operators import component_sum
 from .kernels import AbstractKernel, CubicBSpline, MPrime4
-from .linear import linear_call
+from .linear import linear_call, linear_in_second
 from .plain import AbstractRemesher, computed_apart, pad_grid, remesh, shift, symmetric_sum, window
 from .repair import DONOR_RADIUS, REPAIR_RADIUS, repair_particles
 
@@ -151,21 +151,13 @@ def shifted_sum(weights: tuple[Array, ...], starts: tuple[int, ...], q: Array, c
 
         return lin, lin_t
 
-    @jax.custom_jvp
-    def summed(ws, x):
-        return forward(ws, x)
-
-    @summed.defjvp
-    def _(primals, tangents):
-        ws, x = primals
-        ws_dot, x_dot = tangents
-        t = linear_call(forward, transposed, ws, x_dot)
+    def add_weights(ws, x, ws_dot, t):
         for b in range(ndim):
             lin, lin_t = in_weights(b)
             t = t + linear_call(lin, lin_t, (ws, x), ws_dot[b])
-        return summed(ws, x), t
+        return t
 
-    return summed(tuple(weights), q)
+    return linear_in_second(forward, transposed, add_weights)(tuple(weights), q)
 
 
 def _weights(lam: Array, kernel: AbstractKernel, base: Base) -> tuple[Array, Array]:

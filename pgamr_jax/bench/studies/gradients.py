@@ -106,6 +106,20 @@ def _programs(problem):
     }
 
 
+def _interleaved_times(calls: dict, rounds: int, warm_each_round: bool = False) -> dict[str, list[float]]:
+    """Wall times of each zero-argument call over `rounds` interleaved rounds, so that load from other processes
+    hits all alike; `warm_each_round` runs each call once untimed before its timed run."""
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(rounds):
+        for name, call in calls.items():
+            if warm_each_round:
+                jax.block_until_ready(call())
+            tic = time.perf_counter()
+            jax.block_until_ready(call())
+            times[name].append(time.perf_counter() - tic)
+    return times
+
+
 def cost(rounds: int = 5) -> dict:
     problem = build(load_config("calibrate_noh_radial"))
     progs = {}
@@ -117,12 +131,7 @@ def cost(rounds: int = 5) -> dict:
         out["programs"][name] = {"xla_temp_bytes": m.temp_size_in_bytes, "xla_total_bytes": total}
         progs[name] = compiled
         jax.block_until_ready(compiled(problem.params))
-    times = {name: [] for name in progs}
-    for _ in range(rounds):  # interleaved, so that load from other processes hits all alike
-        for name, compiled in progs.items():
-            tic = time.perf_counter()
-            jax.block_until_ready(compiled(problem.params))
-            times[name].append(time.perf_counter() - tic)
+    times = _interleaved_times({name: lambda c=c: c(problem.params) for name, c in progs.items()}, rounds)
     for name in progs:
         out["programs"][name]["wall_s_min"] = min(times[name])
         out["programs"][name]["wall_s_all"] = times[name]
@@ -232,7 +241,7 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
     dt, every step a checkpoint): one value-and-gradient against the production forward, compiled and timed in one
     process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program."""
     problem = build(load_config("calibrate_noh_paper", list(overrides)))
-    loss = problem_loss(problem, "rel_l1_rho")
+    loss = problem_loss(problem, problem.cfg.calibrate.loss)
     carry0 = Carry.start(problem.initial)
     fns = {
         "forward_production": jax.jit(lambda p: advance(problem.solver, p, carry0, problem.time)),
@@ -249,12 +258,7 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
             "xla_total_bytes": m.temp_size_in_bytes + m.argument_size_in_bytes + m.output_size_in_bytes,
         }
         jax.block_until_ready(compiled[name](problem.params))
-    times = {name: [] for name in compiled}
-    for _ in range(rounds):
-        for name, c in compiled.items():
-            tic = time.perf_counter()
-            jax.block_until_ready(c(problem.params))
-            times[name].append(time.perf_counter() - tic)
+    times = _interleaved_times({name: lambda c=c: c(problem.params) for name, c in compiled.items()}, rounds)
     for name, row in out["programs"].items():
         row["wall_s_min"] = min(times[name])
     fwd, vg = out["programs"]["forward_production"], out["programs"]["value_and_grad"]
@@ -348,13 +352,8 @@ def polar_step_vjp(limiters=("positive_polar", "none"), n=(100, 30), rounds: int
                     compiled = jax.jit(fn).lower(*args).compile()
                     compile_s = time.perf_counter() - tic
                     programs[f"{variant}_{name}"] = (compiled, args, compile_s)
-        times = {k: [] for k in programs}
-        for _ in range(rounds):
-            for k, (compiled, args, _) in programs.items():
-                jax.block_until_ready(compiled(*args))
-                tic = time.perf_counter()
-                jax.block_until_ready(compiled(*args))
-                times[k].append(time.perf_counter() - tic)
+        calls = {k: (lambda c=compiled, a=args: c(*a)) for k, (compiled, args, _) in programs.items()}
+        times = _interleaved_times(calls, rounds, warm_each_round=True)
         row = {}
         for k, (compiled, _, compile_s) in programs.items():
             row[k] = {
