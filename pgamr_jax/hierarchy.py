@@ -5,7 +5,9 @@ After Bergdorf, Cottet and Koumoutsakos, as the paper uses it (see ../shared/MET
 * The fine block covers whole coarse cells; its axes are refined by `ratio` (the polar block only in r). The
   coarse level exists everywhere, under the block too.
 * Zone 2 is the band of the block along the sides that face the coarse level, as wide as one fine step's domain
-  of dependence (`LevelSolver.step_radius`, derived from the stencils). Zone 1 is the rest. Before every fine
+  of dependence on those sides' ghosts (`LevelSolver.step_radius`, derived from the stencils; the fine level's
+  particle repair is split at the ghosts' front, `LevelSolver.open_sides`, so its radius is not in it). Zone 1 is
+  the rest. Before every fine
   sub-step zone 2 is overwritten by the coarse solution, interpolated with M'4 in space and linearly in time; so a
   zone-1 value after the sub-step depends only on block data and never on the fine ghost layers (tested: the
   result does not change when the ghosts are filled differently, and it does with a zone one cell narrower).
@@ -186,7 +188,8 @@ class TwoLevel(AbstractStepper):
             (_placeholder() if ax.lo_open else lo, _placeholder() if ax.hi_open else hi)
             for ax, (lo, hi) in zip(axes, coarse.boundaries, strict=True)
         )
-        fine = LevelSolver(fine_geo, bounds, coarse.remesher, coarse.scheme, coarse.loop_stages)
+        open_sides = tuple((ax.lo_open, ax.hi_open) for ax in axes)
+        fine = LevelSolver(fine_geo, bounds, coarse.remesher, coarse.scheme, coarse.loop_stages, open_sides)
         w2 = fine.step_radius if zone2_width is None else zone2_width
         ratio_t = max(ax.ratio for ax in axes) if time_ratio is None else time_ratio
         gf, gc, gr = fine.ghost, coarse.ghost, restriction_ghost(axes)

@@ -182,7 +182,8 @@ def slab_solver(solver: LevelSolver, parts: int, index, edges=None) -> LevelSolv
     geo = dataclasses.replace(solver.geometry, window=RowWindow(count, index * count))
     (lo, hi), *rest = solver.boundaries
     lo, hi = edges or (lo, hi)
-    return LevelSolver(geo, ((Halo(lo, parts), Halo(hi, parts)), *rest), solver.remesher, solver.scheme)
+    bounds = ((Halo(lo, parts), Halo(hi, parts)), *rest)
+    return LevelSolver(geo, bounds, solver.remesher, solver.scheme, open_sides=solver.open_sides)
 
 
 def _rows(a, index, count: int, extra: int, axis: int = 0):

@@ -27,6 +27,8 @@ push, remesh, the derived radii) read each other's static data; split apart they
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -36,6 +38,7 @@ from jaxtyping import Array, Float
 from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
+from .geometry.base import rows as window_rows
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
 from .remeshing import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum, volume_defect
 from .rk import ButcherTableau
@@ -72,6 +75,10 @@ class LevelSolver(AbstractStepper):
     loop_stages: bool = eqx.field(static=True, default=False)
     """Run the Runge-Kutta stages as one loop, compiled once (`_stages`): set for the levels of a two-level run
     with a positive remesher, where compile time dominates."""
+    open_sides: tuple[tuple[bool, bool], ...] = eqx.field(static=True, default=())
+    """(lo, hi) per axis: the sides whose ghosts hold another level's data (a fine block's sides facing the coarse
+    level; empty: none). The repair is split at the front those ghosts' influence has reached at each remesh
+    (`repair_groups`), so it adds nothing to the step's dependence on them and zone 2 need not hold its radius."""
 
     @property
     def kernel(self):
@@ -100,9 +107,18 @@ class LevelSolver(AbstractStepper):
         Stage 1 rates read the grid operators (operator_radius). Stage i > 1 rates interpolate (reach) the
         grid fields, which take the operators of a remeshed grid (reach + limiter), whose particles moved with
         the earlier stages' rates and were repaired (repair radius) first. The final remesh adds reach + limiter +
-        repair. Zone 2 of a fine block has this width.
+        repair. With `open_sides` this is the dependence on those sides' ghosts, to which the split repair adds
+        nothing. Zone 2 of a fine block has this width.
         """
-        remesh_reach = self.reach + self.remesher.limiter_radius + self.remesher.repair_radius
+        radii, remesh_reach = self._rate_radii()
+        used = [r for r, b in zip(radii, self.scheme.b, strict=True) if b != 0.0]
+        return max(used) + remesh_reach
+
+    def _rate_radii(self) -> tuple[list[int], int]:
+        """The dependence radius of each stage's rates, and what a remesh adds (reach, limiter and, unless split
+        by `open_sides`, the repair)."""
+        repair = 0 if self.open_sides else self.remesher.repair_radius
+        remesh_reach = self.reach + self.remesher.limiter_radius + repair
         radii: list[int] = []
         for i in range(self.scheme.stages):
             used = [radii[j] for j, a in enumerate(self.scheme.a[i]) if a != 0.0]
@@ -110,8 +126,36 @@ class LevelSolver(AbstractStepper):
                 radii.append(self.operator_radius)
             else:
                 radii.append(max(used, default=0) + remesh_reach + self.operator_radius + self.reach)
-        used = [r for r, b in zip(radii, self.scheme.b, strict=True) if b != 0.0]
-        return max(used) + remesh_reach
+        return radii, remesh_reach
+
+    def _repair_fronts(self) -> list[int]:
+        """Per tableau row 0 .. stages (b last): how deep (cells from an open side) the ghosts' influence has
+        reached in the particles that row's combination of rates gives, before their repair."""
+        radii, _ = self._rate_radii()
+        return [
+            max((r for r, c in zip(radii, row, strict=True) if c != 0.0), default=0)
+            for row in _tableau_rows(self.scheme)
+        ]
+
+    def repair_groups(self) -> np.ndarray | None:
+        """Per tableau row, the particles (padded grid) out of the open sides' ghosts' reach: the repair takes
+        them apart from the others (`remeshing/repair.py`), so neither group's repair reads the other's. None
+        without open sides. Stacked on a leading row axis; a slab's rows of the whole grid's masks."""
+        if not self.open_sides:
+            return None
+        g = self.ghost
+        whole = dataclasses.replace(self.geometry, window=None).shape
+        masks = []
+        for front in self._repair_fronts():
+            clear = np.ones(tuple(n + 2 * g for n in whole), bool)
+            for axis, ((lo, hi), n) in enumerate(zip(self.open_sides, whole, strict=True)):
+                depth = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(whole))))
+                if lo:
+                    clear &= depth >= front
+                if hi:
+                    clear &= n - 1 - depth >= front
+            masks.append(clear)
+        return window_rows(self.geometry.window, np.stack(masks), g, axis=1)
 
     # -- the stepper's description of its one level ----------------------------------------------------------
 
@@ -298,7 +342,7 @@ class LevelSolver(AbstractStepper):
             corrects = self.geometry.corrects_volume_defect  # then the remesh returns the volume too
 
             def moved(ks):
-                y = self._repaired(mass, y0, _combine_stacked(y0, dt, coef[s], ks))
+                y = self._repaired(mass, y0, _combine_stacked(y0, dt, coef[s], ks), s)
                 conserved, volume, lam = self.remesh_particles(mass, y, with_volume=False)
                 return (y, conserved, lam) + ((volume,) if corrects else ())
 
@@ -342,7 +386,7 @@ class LevelSolver(AbstractStepper):
             if s == 0:
                 y, fields, lam = y0, fields0, None
             else:
-                y = self._repaired(mass, y0, _combine(y0, dt, rows[s], ks))
+                y = self._repaired(mass, y0, _combine(y0, dt, rows[s], ks), s)
                 conserved, volume, lam = self.remesh_particles(mass, y, with_volume=s < scheme.stages)
                 max_lam, min_jac = self._track(max_lam, min_jac, lam, y, vol)
             if s < scheme.stages:
@@ -362,7 +406,7 @@ class LevelSolver(AbstractStepper):
             y1 = _combine(y0, dt, self.scheme.b, ks)
         else:
             y1 = _combine_stacked(y0, dt, jnp.asarray(self.scheme.b, dtype=y0.ener.dtype), ks)
-        y1 = self._repaired(mass, y0, y1)
+        y1 = self._repaired(mass, y0, y1, n)
         lam = self.geometry.logical_displacement(y1.delta, self.ghost)
         max_lam, min_jac = self._track(max_lam, min_jac, lam, y1, self.geometry.volumes(self.ghost))
         return mass, y1, lam, StepInfo(max_lam, min_jac)
@@ -377,9 +421,12 @@ class LevelSolver(AbstractStepper):
         new = State(*self.geometry.filter_state(interior(m, g) / v, interior(mom, g, 1) / v, interior(ener, g) / v))
         return new, StepInfo(max_lam, min_jac)
 
-    def _repaired(self, mass, y0: Particles, y: Particles) -> Particles:
-        """Particles after an update, with the states that lost positivity repaired as the remesher needs."""
-        mom, ener = self.remesher.repair(mass, y0.mom, y0.ener, y.mom, y.ener)
+    def _repaired(self, mass, y0: Particles, y: Particles, row) -> Particles:
+        """Particles after an update (tableau row `row`, static or traced), with the states that lost positivity
+        repaired as the remesher needs (in groups, with open sides: `repair_groups`)."""
+        groups = self.repair_groups()
+        groups = None if groups is None else jnp.asarray(groups)[row]
+        mom, ener = self.remesher.repair(mass, y0.mom, y0.ener, y.mom, y.ener, groups)
         return Particles(y.delta, mom, ener, y.vol)
 
     def _track(self, max_lam, min_jac, lam, parts: Particles, vol):

@@ -104,14 +104,16 @@ def test_zone2_width_is_load_bearing():
 
 
 def test_zone2_width_with_the_repairing_remesher():
-    """With the positive remesher (flux limiter and particle repair) the derived zone 2 is 28 fine cells: 10 for
-    RK2 + M'4, and per remesh (two) one for the limiter and REPAIR_RADIUS = 8 for the repair. Fine zone 1 after a
-    sub-step does not depend on the fine ghosts at that width; at 6 cells it does (the test sees a leak). At this
-    state neither the limiter nor the repair acts near zone 2, so their 18 cells are counted, not exhibited here:
-    the repair's reach is bounded in tests/remeshing/test_repair.py."""
+    """With the positive remesher (flux limiter and particle repair) the derived zone 2 is 12 fine cells: 10 for
+    RK2 + M'4 and one per remesh (two) for the limiter. The repair adds nothing: on the fine level it is split at
+    the front of the ghosts' influence (`LevelSolver.repair_groups`), so its radius (REPAIR_RADIUS = 8 per remesh
+    on one level) stays out of zone 2. Fine zone 1 after a sub-step does not depend on the fine ghosts at that
+    width; at 6 cells it does. That the split is what keeps the repair out is shown where the repair acts, in
+    tests/remeshing/test_repair.py."""
     derived = _two_level_1d(limiter="positive", n=96)
     assert derived.fine.remesher.repair_radius == REPAIR_RADIUS == 8
-    assert derived.zone2_width == derived.fine.step_radius == 28
+    assert derived.zone2_width == derived.fine.step_radius == 12
+    assert derived.coarse.step_radius == 12 + 2 * REPAIR_RADIUS
     assert _zone1_jacobian_on_ghosts(derived) == 0.0
     assert _zone1_jacobian_on_ghosts(_two_level_1d(zone2_width=6, limiter="positive", n=96)) > 1e-13
 

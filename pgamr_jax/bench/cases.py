@@ -41,7 +41,7 @@ FULL_CUTS = (
     "sod N >= 1600 for pyro (numpy on an N x 4 strip, its time grows as N^2)",
     "noh_polar two-level and uniform 400, our noh_cartesian 200^2 and 400^2, run once each (no repeats): each takes"
     " half a minute to four minutes; our compile is timed apart from that run's steady time",
-    "noh_polar two-level with the paper's block at fine 1/200: zone 2 leaves the shock at the owned edge",
+    "noh_polar two-level with the paper's block at fine 1/200: its coarse 1/25 level's error in the inflow dominates",
     "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
     "sedov_spherical N = 800: the hot first cell's sound speed sets dt early on, so the step count grows faster than N",
 )
@@ -154,16 +154,15 @@ def noh_polar(quick: bool) -> list[Case]:
     """Uniform polar grids (dt = 0.2 dr, as the presets) and two-level runs, cold gas: the paper's (coarse 1/50,
     ratio 8, R_f = 0.4), and ratio 4 (coarse 1/50 and 1/100: fine 1/200 with R_f = 0.5 and 1/400 with R_f =
     0.4), which is the two-level curve of the chart; the paper's own run (p0 = 1e-3) is timed too. The paper's block at
-    fine 1/200 (coarse 1/25) is not run: its zone 2 (28 fine cells = 0.14) leaves the shock at the edge of what
-    the fine level owns, and its error is far above the other runs' (docs/design-decisions.md, "The paper's run:
-    R_f = 0.4")."""
+    fine 1/200 (coarse 1/25) is not run: its coarse level's error in the inflow sets its own far above the other
+    runs' (docs/design-decisions.md, "The fine level's repair split at the ghosts' front")."""
     ns = (50, 100) if quick else (50, 100, 200, 400)
     out = []
     for n in ns:
         over = (f"grid.n=[{n}]", f"time.dt={0.2 / n!r}")
         out.append(Case("noh_polar", "pgamr", "polar uniform", n, "noh_polar", over, repeats=1 if n <= 200 else 0))
     if not quick:
-        for n, r_f in ((200, 0.5), (400, 0.4)):  # the fine 1/200 block is wider: zone 2 is 28 of its cells
+        for n, r_f in ((200, 0.5), (400, 0.4)):  # the fine 1/200 block is wider: zone 2 is a fixed count of its cells
             coarse = (f"grid.n=[{n // 4}]", "refinement.ratio=4", f"time.dt={0.8 / n!r}", f"refinement.extent=[{r_f}]")
             out.append(Case("noh_polar", "pgamr", "polar two-level ratio 4", n, "noh_paper_cold", coarse, repeats=1))
         out.append(Case("noh_polar", "pgamr", PAPER_BLOCK, 400, "noh_paper_cold", (), repeats=1, timeout_s=900))

@@ -269,9 +269,12 @@ class AbstractRemesher(eqx.Module):
         """
 
     @abc.abstractmethod
-    def repair(self, mass: Array, mom0: Array, ener0: Array, mom: Array, ener: Array) -> tuple[Array, Array]:
+    def repair(
+        self, mass: Array, mom0: Array, ener0: Array, mom: Array, ener: Array, groups: Array | None = None
+    ) -> tuple[Array, Array]:
         """(m u, m E) of particles after an update from (mom0, ener0), made fit for this remesher (see
-        `repair.py`); the identity for remeshers that do not promise admissible states."""
+        `repair.py`; `groups` splits the particles into two groups repaired apart); the identity for remeshers
+        that do not promise admissible states."""
 
 
 class KernelRemesher(AbstractRemesher):
@@ -279,7 +282,7 @@ class KernelRemesher(AbstractRemesher):
 
     kernel: AbstractKernel
 
-    def repair(self, mass, mom0, ener0, mom, ener):
+    def repair(self, mass, mom0, ener0, mom, ener, groups=None):
         return mom, ener
 
     def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None, particle_volumes=None):

@@ -28,6 +28,12 @@ step, in two conservative steps; both are the identity (bit for bit) where no pa
    each giving at most DONOR_SHARE of its own margin above its floor, shared in proportion to the margins. Total
    energy is conserved (every transfer is pairwise) and no donor falls below its floor.
 
+With `groups` (a boolean mask of the grid) the particles form two groups repaired apart: no collision pairs a
+particle with one of the other group and none donates to it, so the repaired particles of each group depend on
+their own group only. A fine block splits its particles so at the front that its ghost data (the coarse level's)
+has reached (`LevelSolver.open_sides`): the repair then widens no step's dependence on the ghosts, and zone 2 need
+not hold its radius.
+
 Mass is untouched. A particle whose neighbourhood cannot cover its deficit stays below the floor, and the guard
 reports it if the remeshed state is unphysical. The repair runs under `lax.cond` only when some particle is below
 its floor, so the common step pays for one comparison, not for the repair. Every branch is a `jnp.where` with finite
@@ -38,7 +44,7 @@ acts at the seam.
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float
 
 from ..operators import component_sum
 from .plain import shift
@@ -75,13 +81,18 @@ def _offset(axis: int, ndim: int, k: int) -> tuple[int, ...]:
     return tuple(k if b == axis else 0 for b in range(ndim))
 
 
-def _collide(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, parity: int) -> tuple[Array, Array]:
-    """One pass of collisions across the faces (i, i + 1) of `axis` with i = parity (mod 2)."""
+def _collide(
+    mass: Array, floor: Array, mom: Array, ener: Array, axis: int, parity: int, groups: Array | None = None
+) -> tuple[Array, Array]:
+    """One pass of collisions across the faces (i, i + 1) of `axis` with i = parity (mod 2), between partners of
+    the same group."""
     ndim = mass.ndim
     n = mass.shape[axis]
     idx = jnp.arange(n).reshape(tuple(-1 if b == axis else 1 for b in range(ndim)))
     left = (idx % 2 == parity) & (idx < n - 1)
     right_of = _offset(axis, ndim, -1)  # out[j] = f[j + 1]
+    if groups is not None:
+        left = left & (groups == shift(groups, right_of, 0))
     m_r = jnp.where(left, shift(mass, right_of, 0), 1.0)
     mom_r = shift(mom, right_of, 1)
     deficit = jnp.maximum(floor - internal_energy(mass, mom, ener), 0.0) * mass
@@ -99,30 +110,24 @@ def _collide(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, pari
     return mom - delta + shift(delta, left_of, 1), ener - work + shift(work, left_of, 0)
 
 
-def _sweep(mass: Array, floor: Array, mom: Array, ener: Array, axis: int) -> tuple[Array, Array]:
+def _sweep(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, groups: Array | None) -> tuple[Array, Array]:
     """The even-face pass then the odd-face pass of `axis`, as one loop over the (traced) parity: the passes are
     compiled once (the repair is at every stage of every level; unrolled it was the largest part of the two-level
     program)."""
 
     def one_pass(parity, carry):
-        return _collide(mass, floor, *carry, axis, parity)
+        return _collide(mass, floor, *carry, axis, parity, groups)
 
     return jax.lax.fori_loop(0, 2, one_pass, (mom, ener))
 
 
-def _collisions(mass: Array, floor: Array, mom: Array, ener: Array, axes: tuple[int, ...]) -> tuple[Array, Array]:
-    for axis in axes:
-        mom, ener = _sweep(mass, floor, mom, ener, axis)
-    return mom, ener
-
-
-def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Array, Array]:
+def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None) -> tuple[Array, Array]:
     """The mean of the x-first and the y-first collisions (2D), with each axis's sweep compiled once: two turns of
     (P, Q) -> (sweep_y(Q), sweep_x(P)) from (P, Q) = (s, s) give (sweep_y(sweep_x(s)), sweep_x(sweep_y(s)))."""
 
     def turn(_, carry):
         p, q = carry
-        return _sweep(mass, floor, *q, 1), _sweep(mass, floor, *p, 0)
+        return _sweep(mass, floor, *q, 1, groups), _sweep(mass, floor, *p, 0, groups)
 
     x_first, y_first = jax.lax.fori_loop(0, 2, turn, ((mom, ener), (mom, ener)))
     return 0.5 * (x_first[0] + y_first[0]), 0.5 * (x_first[1] + y_first[1])
@@ -149,15 +154,24 @@ def _axis_box_sums(f: Array, radius: int, axes: tuple[int, ...]) -> Array:
     return f
 
 
-def _donate(mass: Array, floor: Array, mom: Array, ener: Array) -> Array:
+def _group_box_sum(f: Array, groups: Array | None) -> Array:
+    """`_box_sum` over the DONOR_RADIUS box, each cell summing the cells of its own group only."""
+    if groups is None:
+        return _box_sum(f, DONOR_RADIUS)
+    inside = _box_sum(jnp.where(groups, f, 0.0), DONOR_RADIUS)
+    outside = _box_sum(jnp.where(groups, 0.0, f), DONOR_RADIUS)
+    return jnp.where(groups, inside, outside)
+
+
+def _donate(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None) -> Array:
     eps = internal_energy(mass, mom, ener)
     deficit = jnp.maximum(floor - eps, 0.0)
     spare = DONOR_SHARE * jnp.maximum(eps - floor, 0.0)
-    offered = _box_sum(spare, DONOR_RADIUS)
+    offered = _group_box_sum(spare, groups)
     asked = jnp.where(offered > 0.0, deficit / jnp.where(offered > 0.0, offered, 1.0), 0.0)
-    asked_of = _box_sum(asked, DONOR_RADIUS)  # fraction of its spare each donor is asked for
+    asked_of = _group_box_sum(asked, groups)  # fraction of its spare each donor is asked for
     scale = 1.0 / jnp.maximum(asked_of, 1.0)
-    return ener - spare * jnp.minimum(asked_of, 1.0) + asked * _box_sum(spare * scale, DONOR_RADIUS)
+    return ener - spare * jnp.minimum(asked_of, 1.0) + asked * _group_box_sum(spare * scale, groups)
 
 
 def repair_particles(
@@ -166,20 +180,26 @@ def repair_particles(
     ener0: Float[Array, " *grid"],
     mom: Float[Array, " d *grid"],
     ener: Float[Array, " *grid"],
+    groups: Bool[Array, " *grid"] | None = None,
 ) -> tuple[Array, Array]:
     """(m u, m E) of particles with mass m after an update from (mom0, ener0), repaired so that each keeps at
-    least FLOOR of its initial internal energy where collisions and donation can provide it; conservative."""
+    least FLOOR of its initial internal energy where collisions and donation can provide it; conservative.
+    `groups`, when given, splits the particles into two groups repaired apart (see the module docstring)."""
     floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0, unrolled=True), 0.0)
     needed = jnp.any(internal_energy(mass, mom, ener, unrolled=True) < floor)
-    return jax.lax.cond(needed, _repair, lambda mass, floor, mom, ener: (mom, ener), mass, floor, mom, ener)
+
+    def unchanged(mass, floor, mom, ener, groups):
+        return mom, ener
+
+    return jax.lax.cond(needed, _repair, unchanged, mass, floor, mom, ener, groups)
 
 
-def _repair(mass: Array, floor: Array, mom: Array, ener: Array) -> tuple[Array, Array]:
+def _repair(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None) -> tuple[Array, Array]:
     ndim = mass.ndim
     if ndim == 1:
-        mom, ener = _collisions(mass, floor, mom, ener, (0,))
+        mom, ener = _sweep(mass, floor, mom, ener, 0, groups)
     elif ndim == 2:
-        mom, ener = _both_orders(mass, floor, mom, ener)
+        mom, ener = _both_orders(mass, floor, mom, ener, groups)
     else:
         raise NotImplementedError(f"particle repair in {ndim}D")
-    return mom, _donate(mass, floor, mom, ener)
+    return mom, _donate(mass, floor, mom, ener, groups)

@@ -186,16 +186,22 @@ def test_gradient_through_the_bounded_remesh_is_finite_and_near_central_differen
     assert abs(grad - fd) <= 0.05 * abs(fd)
 
 
+def _slow_warm_particles(n: int, seed: int):
+    """Particles of random mass and internal energy (1 to 2) in slow flow: (rng, m, u, eps, m u, m E) at the start
+    of a step, for a repair test to push some below the floor."""
+    rng = np.random.default_rng(seed)
+    mass = jnp.asarray(1.0 + rng.random(n))
+    u0 = jnp.asarray(0.3 * (rng.random((1, n)) - 0.5))
+    eps0 = jnp.asarray(1.0 + rng.random(n))
+    return rng, mass, u0, eps0, mass * u0, mass * (eps0 + 0.5 * u0[0] ** 2)
+
+
 def test_repair_dependence_stays_within_its_radius():
     """The repaired particles depend on the updated ones within REPAIR_RADIUS cells (the count that
     `LevelSolver.step_radius`, and so zone 2, adds per remesh), at a state where collisions and donation both act
     around two deficits three cells apart. Measured reach: 6 of the 8 of the structural count."""
     n = 40
-    rng = np.random.default_rng(7)
-    mass = jnp.asarray(1.0 + rng.random(n))
-    u0 = jnp.asarray(0.3 * (rng.random((1, n)) - 0.5))
-    eps0 = jnp.asarray(1.0 + rng.random(n))
-    mom0, ener0 = mass * u0, mass * (eps0 + 0.5 * u0[0] ** 2)
+    rng, mass, u0, eps0, mom0, ener0 = _slow_warm_particles(n, 7)
     k = int(rng.integers(15, 25))
     u = u0.at[0, k].add(2.0 * rng.normal()).at[0, k + 1].add(rng.normal())
     eps = eps0.at[k].set(-rng.random()).at[k + 1].set(1e-3 * rng.random()).at[k - 3].set(-0.3)
@@ -252,13 +258,10 @@ def positive_step_dependence():
     return solver, jac, dist
 
 
-def test_positive_step_dependence_stays_within_the_zone2_width(positive_step_dependence):
-    """One step with the positive remesher depends on old values no farther than `step_radius`, the width that a
-    fine block with this remesher gives its zone 2 (checked here on the fine level of such a block): the
-    structural zeros of the Jacobian beyond it are what make zone 1 independent of the ghosts."""
+def test_positive_step_dependence_stays_within_the_step_radius(positive_step_dependence):
+    """One step with the positive remesher (one level, the repair whole) depends on old values no farther than
+    `step_radius`: the structural zeros of the Jacobian beyond it."""
     solver, jac, dist = positive_step_dependence
-    two = TwoLevel.build(solver, block_axes(solver.geometry, (0.25, 0.75), 2))
-    assert two.zone2_width == two.fine.step_radius == solver.step_radius
     assert np.all(np.isfinite(jac))
     assert np.all(jac[dist > solver.step_radius] == 0.0)
 
@@ -275,21 +278,17 @@ def test_step_radius_counts_the_repair(positive_step_dependence):
     assert solver.step_radius == plain.step_radius + 2 * REPAIR_RADIUS
 
 
-def test_positive_zone1_does_not_see_the_ghosts_and_zone2_needs_the_repairs_share():
-    """A fine block (ratio 2) with the positive remesher: after one fine sub-step from a state where the repair
-    acts, the cells that depend on the ghost layers (the coarse level's prolonged data) all lie in the derived
-    zone 2, so zone 1 sees block data only; and some lie deeper than the width zone 2 would have without the
-    repair's share, so that share is load-bearing."""
-    coarse = _positive_solver(80)
-    two = TwoLevel.build(coarse, block_axes(coarse.geometry, (0.25, 0.75), 2))
+def _depth_seen_from_the_ghosts(two: TwoLevel, fine_solver, seed: int) -> int:
+    """The deepest fine cell (cells from the block's edge) whose state after one sub-step of `fine_solver` depends
+    on the ghost layers, from a state where the repair acts."""
     params, n = _repair_params(), two.fine.geometry.shape[0]
-    fine = _state_the_repair_acts_on(params, n, 2)
-    ghosts = two.prolongate(params, _state_the_repair_acts_on(params, 80, 3), 0.0)
+    fine = _state_the_repair_acts_on(params, n, seed)
+    ghosts = two.prolongate(params, _state_the_repair_acts_on(params, two.coarse.geometry.shape[0], seed + 1), 0.0)
     dt = 0.9 * float(two.fine.stable_dt(params, fine))
 
     def fine_after(data: GridFields):
         fill = CoarseFill(data, data, jnp.zeros(()), jnp.ones(()))
-        solver = eqx.tree_at(lambda s: s.boundaries, two.fine, ((fill, fill),))
+        solver = eqx.tree_at(lambda s: s.boundaries, fine_solver, ((fill, fill),))
         new = solver.step(params, fine, 0.0, dt)[0]
         return jnp.stack([new.rho, new.mom[0], new.ener])
 
@@ -298,12 +297,50 @@ def test_positive_zone1_does_not_see_the_ghosts_and_zone2_needs_the_repairs_shar
     for j in jax.tree.leaves(jac):  # (quantity, fine cell, *ghost-data shape)
         j = np.abs(np.asarray(j))
         seen |= j.reshape(j.shape[0], n, -1).max(axis=(0, 2)) > 0.0
-    depth = np.minimum(np.arange(n), n - 1 - np.arange(n))  # cells from the block's edge
-    assert seen.any()
-    assert np.all(np.asarray(two.zone2)[seen])
-    assert np.all(depth[seen] < two.zone2_width)
-    without_repair = eqx.tree_at(lambda s: s.remesher, two.fine, PositiveRemesher(repair_particles=False))
-    assert depth[seen].max() >= without_repair.step_radius
+    depth = np.minimum(np.arange(n), n - 1 - np.arange(n))
+    return int(depth[seen].max())
+
+
+def test_positive_zone1_does_not_see_the_ghosts_because_the_repair_is_split():
+    """A fine block (ratio 2) with the positive remesher, from states where the repair acts: after one fine
+    sub-step the cells that depend on the ghost layers (the coarse level's prolonged data) all lie in the derived
+    zone 2 (12 cells), which has no room for the repair's radius, so zone 1 sees block data only. With the repair
+    whole (not split at the ghosts' front) the ghosts reach deeper than zone 2: the split is load-bearing.
+    Measured at these states: 11 and 10 cells split, 13 and 15 whole."""
+    coarse = _positive_solver(80)
+    two = TwoLevel.build(coarse, block_axes(coarse.geometry, (0.25, 0.75), 2))
+    whole = dataclasses.replace(two.fine, open_sides=())
+    assert two.zone2_width == two.fine.step_radius == whole.step_radius - 2 * REPAIR_RADIUS == 12
+    for seed in (2, 5):
+        assert _depth_seen_from_the_ghosts(two, two.fine, seed) < two.zone2_width
+        assert _depth_seen_from_the_ghosts(two, whole, seed) >= two.zone2_width
+
+
+def test_split_repair_keeps_each_group_to_itself():
+    """The repair with groups: each group's result depends on its own particles only (the Jacobian across the
+    split is structurally zero), it conserves momentum and energy, and without a deficit it is the identity, as
+    the whole repair."""
+    n = 40
+    rng, mass, u0, eps0, mom0, ener0 = _slow_warm_particles(n, 11)
+    u = u0.at[0, 19].add(1.5).at[0, 20].add(-1.0)
+    eps = eps0.at[19].set(-0.4).at[20].set(-0.2).at[22].set(-0.3)
+    mom, ener = mass * u, mass * (eps + 0.5 * u[0] ** 2)
+    groups = jnp.arange(n) >= 20
+
+    def repaired(x, groups):
+        m1, e1 = repair_particles(mass, mom0, ener0, x[0][None], x[1], groups)
+        return jnp.stack([m1[0], e1])
+
+    x = jnp.stack([mom[0], ener])
+    jac = np.abs(np.asarray(jax.jacfwd(repaired)(x, groups))).max(axis=(0, 2))
+    g = np.asarray(groups)
+    assert np.all(jac[g][:, ~g] == 0.0) and np.all(jac[~g][:, g] == 0.0)
+    out = repaired(x, groups)
+    assert not np.allclose(out, x)  # the repair acted on both sides
+    assert abs(float(jnp.sum(out[0]) - jnp.sum(x[0]))) < 1e-14
+    assert abs(float(jnp.sum(out[1]) - jnp.sum(x[1]))) < 1e-14 * float(jnp.sum(x[1]))
+    kept = jnp.stack([mom0[0], ener0])
+    assert np.array_equal(np.asarray(repaired(kept, groups)), np.asarray(kept))
 
 
 def test_repair_is_bitwise_symmetric_about_the_diagonal():
@@ -318,6 +355,6 @@ def test_repair_is_bitwise_symmetric_about_the_diagonal():
     mom0, mom = (jnp.stack([0.5 * (m[0] + m[1].T), 0.5 * (m[0] + m[1].T).T]) for m in (mom0, mom))
     floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0), 0.0)
     with jax.disable_jit():
-        mom1, ener1 = _repair(mass, floor, mom, ener)
+        mom1, ener1 = _repair(mass, floor, mom, ener, None)
     assert float(jnp.max(jnp.abs(ener1 - ener))) > 1e-3  # the repair acts
     assert jnp.array_equal(ener1, ener1.T) and jnp.array_equal(mom1[0], mom1[1].T)

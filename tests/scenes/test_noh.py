@@ -157,16 +157,17 @@ def test_noh_radial_preset():
 
 def test_noh_paper_default_run():
     """The default run (`pgamr run`: noh_paper, two levels, p0 = 1e-3) against its reference state (plateau 15.78,
-    shock 0.2019 at t = 0.6), at the figures of noh_ringing-2026-12-21.json with margins: relative L1 <= 0.0045
-    (0.00372 there), plateau within 2 % of 15.78 (15.62), wall minimum >= 15.2 (15.45), shock within 0.002 of
-    0.2019 (0.2023), angular symmetry to 1e-10, and no ringing behind the shock: the ring-averaged density within
-    3 % of the plateau over 0.05 < r < r_s - 4 dr = 0.192 (worst 2.60 %; 4.74 % with the library's c_4 = 0.1, which
-    rang between 15.03 and 16.41 there)."""
+    shock 0.2019 at t = 0.6), at the figures of block_edge-2026-12-23.json (R_f = 0.4) with margins: relative L1
+    <= 0.0040 (0.00354 there; 0.00372 while the fine repair reached into zone 2), plateau within 2 % of 15.78
+    (15.63), wall minimum >= 15.2 (15.45), shock within 0.002 of 0.2019 (0.2022), angular symmetry to 1e-10, and
+    no ringing behind the shock: the ring-averaged density within 3 % of the plateau over 0.05 < r < r_s - 4 dr =
+    0.192 (worst 2.86 %; 4.74 % with the library's c_4 = 0.1, which rang between 15.03 and 16.41 there,
+    noh_ringing-2026-12-21.json)."""
     result = run(load_config("noh_paper"))
     assert result.failure is None and result.time == pytest.approx(0.6, abs=1e-12)
     err = result.errors()
     assert err["plateau_exact"] == pytest.approx(15.78, abs=0.005)
-    assert err["rel_l1_rho"] <= 0.0045
+    assert err["rel_l1_rho"] <= 0.0040
     assert abs(err["plateau"] - 15.78) <= 0.02 * 15.78
     assert err["wall_min"] >= 15.2
     assert abs(err["shock_radius"] - 0.2019) <= 0.002
