@@ -175,6 +175,25 @@ def test_noh_paper_default_run():
     assert err["post_shock_dev"] <= 0.03
 
 
+def test_noh_paper_cold_with_its_block_edge_near_the_shock():
+    """noh_paper_cold with the block's edge at R_f = 0.3 (the shock ends at 0.2): the fine level owns r < 0.24 with
+    the derived zone 2 of 12 fine cells, so the shock stays in zone 1 to t = 0.6. At the figures of
+    block_edge-2026-12-23.json with margins: relative L1 <= 0.0055 (0.00467; 0.0186 when zone 2 also held the
+    repair's radius, 28 cells, and the fine level owned r < 0.20 only, with the shock at 0.2053), plateau within
+    1.5 % of 16 (15.77), wall minimum >= 15.3 (15.60), shock within 0.002 of 0.2 (0.2008)."""
+    result = run(load_config("noh_paper_cold", ["refinement.extent=[0.3]"]))
+    assert result.failure is None and result.time == pytest.approx(0.6, abs=1e-12)
+    two = result.problem.solver
+    assert two.zone2_width == 12
+    owned_rows = np.flatnonzero(np.asarray(two.fine_owned).any(axis=1))
+    assert (owned_rows[-1] + 1) * two.fine.geometry.dr == pytest.approx(0.24)
+    err = result.errors()
+    assert err["rel_l1_rho"] <= 0.0055
+    assert abs(err["plateau"] - 16.0) <= 0.015 * 16.0
+    assert err["wall_min"] >= 15.3
+    assert abs(err["shock_radius"] - 0.2) <= 0.002
+
+
 def test_polar_geometry_builds_from_config():
     """The polar preset builds the fold at the origin and periodic theta."""
     problem = build(load_config("noh_polar", ["grid.n=[40]", "grid.n_theta=16"]))
