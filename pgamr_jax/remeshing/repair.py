@@ -30,9 +30,9 @@ step, in two conservative steps; both are the identity (bit for bit) where no pa
 
 With `groups` (a boolean mask of the grid) the particles form two groups repaired apart: no collision pairs a
 particle with one of the other group and none donates to it, so the repaired particles of each group depend on
-their own group only. A fine block splits its particles so at the front that its ghost data (the coarse level's)
-has reached (`LevelSolver.open_sides`): the repair then widens no step's dependence on the ghosts, and zone 2 need
-not hold its radius.
+their own group only. A fine block splits its particles at the depth that its ghost data (the coarse level's)
+has reached by that remesh (`LevelSolver.open_sides`): the repair then widens no step's dependence on the ghosts,
+and zone 2 need not hold its radius.
 
 Mass is untouched. A particle whose neighbourhood cannot cover its deficit stays below the floor, and the guard
 reports it if the remeshed state is unphysical. The repair runs under `lax.cond` only when some particle is below
