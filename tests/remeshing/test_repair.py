@@ -262,6 +262,7 @@ def test_positive_step_dependence_stays_within_the_step_radius(positive_step_dep
     """One step with the positive remesher (one level, the repair whole) depends on old values no farther than
     `step_radius`: the structural zeros of the Jacobian beyond it."""
     solver, jac, dist = positive_step_dependence
+    assert solver.step_radius == 28
     assert np.all(np.isfinite(jac))
     assert np.all(jac[dist > solver.step_radius] == 0.0)
 
@@ -278,9 +279,9 @@ def test_step_radius_counts_the_repair(positive_step_dependence):
     assert solver.step_radius == plain.step_radius + 2 * REPAIR_RADIUS
 
 
-def _depth_seen_from_the_ghosts(two: TwoLevel, fine_solver, seed: int) -> int:
+def _depth_seen_from_the_ghosts(two: TwoLevel, fine_solver, seed: int) -> tuple[int, np.ndarray]:
     """The deepest fine cell (cells from the block's edge) whose state after one sub-step of `fine_solver` depends
-    on the ghost layers, from a state where the repair acts."""
+    on the ghost layers, and the mask of those cells (some must be), from a state where the repair acts."""
     params, n = _repair_params(), two.fine.geometry.shape[0]
     fine = _state_the_repair_acts_on(params, n, seed)
     ghosts = two.prolongate(params, _state_the_repair_acts_on(params, two.coarse.geometry.shape[0], seed + 1), 0.0)
@@ -298,7 +299,8 @@ def _depth_seen_from_the_ghosts(two: TwoLevel, fine_solver, seed: int) -> int:
         j = np.abs(np.asarray(j))
         seen |= j.reshape(j.shape[0], n, -1).max(axis=(0, 2)) > 0.0
     depth = np.minimum(np.arange(n), n - 1 - np.arange(n))
-    return int(depth[seen].max())
+    assert seen.any()
+    return int(depth[seen].max()), seen
 
 
 def test_positive_zone1_does_not_see_the_ghosts_because_the_repair_is_split():
@@ -312,8 +314,10 @@ def test_positive_zone1_does_not_see_the_ghosts_because_the_repair_is_split():
     whole = dataclasses.replace(two.fine, open_sides=())
     assert two.zone2_width == two.fine.step_radius == whole.step_radius - 2 * REPAIR_RADIUS == 12
     for seed in (2, 5):
-        assert _depth_seen_from_the_ghosts(two, two.fine, seed) < two.zone2_width
-        assert _depth_seen_from_the_ghosts(two, whole, seed) >= two.zone2_width
+        depth, seen = _depth_seen_from_the_ghosts(two, two.fine, seed)
+        assert depth < two.zone2_width
+        assert np.all(np.asarray(two.zone2)[seen])
+        assert _depth_seen_from_the_ghosts(two, whole, seed)[0] >= two.zone2_width
 
 
 def test_split_repair_keeps_each_group_to_itself():
