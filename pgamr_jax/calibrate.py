@@ -147,6 +147,9 @@ def density_metric(problem: Problem, kind: str = "l1_rho", target: list[np.ndarr
     `metrics.l1` of density (kind "l1_rho") or Noh's relative L1 over r < 0.8 ("rel_l1_rho"), against the exact
     solution at t_end; kind "reference": the L1 of density against `target` (per level, from `reference_target`)."""
     t, gamma = problem.time.t_end, problem.cfg.physics.gamma
+    ref = problem.cfg.refinement
+    if ref is not None and ref.window is not None:
+        raise ConfigError("refinement.window: calibration needs a static fine level (refinement.extent) for now")
     if kind == "reference":
         if target is None:
             raise ConfigError("calibrate.reference: loss = 'reference' needs the reference run's density")

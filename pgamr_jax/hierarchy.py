@@ -7,11 +7,11 @@ After Bergdorf, Cottet and Koumoutsakos, as the paper uses it (see ../shared/MET
 * Zone 2 is the band of the block along the sides that face the coarse level, as wide as one fine step's domain
   of dependence on those sides' ghosts (`LevelSolver.step_radius`, derived from the stencils; the fine level's
   particle repair is split at the ghosts' front, `LevelSolver.open_sides`, so its radius is not in it). Zone 1 is
-  the rest. Before every fine
-  sub-step zone 2 is overwritten by the coarse solution, interpolated with M'4 in space and linearly in time; so a
-  zone-1 value after the sub-step depends only on block data and never on the fine ghost layers (tested: the
-  result does not change when the ghosts are filled differently, and it does with a zone one cell narrower).
-  The ghost layers are filled from the coarse level too, at every stage time.
+  the rest. Before every fine sub-step zone 2 is overwritten by the coarse solution, interpolated with M'4 in
+  space and linearly in time (`subcycle`); so a zone-1 value after the sub-step depends only on block data and
+  never on the fine ghost layers (tested: the result does not change when the ghosts are filled differently, and
+  it does with a zone one cell narrower). The ghost layers are filled from the coarse level too, at every stage
+  time.
 * A coarse step advances the coarse level by dt, then the fine level by `time_ratio` sub-steps of dt / time_ratio
   (a lax.scan), then restricts: every coarse cell whose transfer stencil (M'4 in coarse cells, radius 2) lies in
   fine zone 1 gets the fine extensive quantities remeshed onto it. Σ_j W(x - j) = 1 makes the transfer
@@ -292,14 +292,7 @@ class TwoLevel(AbstractStepper):
 
     def overwrite_zone2(self, fine: State, fields: GridFields) -> State:
         """Fine zone 2 takes the prolonged coarse values."""
-        g = self.fine.ghost
-        inner = (slice(g, -g),) * self.fine.geometry.ndim
-        z = self.zone2
-        return State(
-            jnp.where(z, fields.rho[inner], fine.rho),
-            jnp.where(z, fields.mom[(slice(None),) + inner], fine.mom),
-            jnp.where(z, fields.ener[inner], fine.ener),
-        )
+        return overwritten(fine, fields, self.zone2, self.fine.ghost)
 
     def restriction_fields(self, params: Params, fine: State, t, geo=None, at_edge=None) -> tuple[GridFields, Array]:
         """The fine state padded by the restriction ghost with the domain's closed sides filled, and the padded
@@ -397,24 +390,9 @@ class TwoLevel(AbstractStepper):
         old = self.prolongate(params, levels.coarse, t)
         new = self.prolongate(params, coarse_new, t + dt)
         solver = self.fine_solver(old, new, t, dt)
-        n = self.time_ratio
-        dt_f = dt / n
-
-        def sub(carry, k):
-            fine, info = carry
-            s = k / n
-            now = jax.tree.map(lambda o, w: o + s * (w - o), old, new)
-            fine = self.overwrite_zone2(fine, now)
-            fine, info_f = solver.step(params, fine, t + k * dt_f, dt_f)
-            info = StepInfo(
-                jnp.maximum(info.max_displacement, info_f.max_displacement),
-                jnp.minimum(info.min_jacobian, info_f.min_jacobian),
-            )
-            return (fine, info), None
-
-        ks = jnp.arange(n, dtype=levels.fine.rho.dtype)
-        # reverse mode keeps each sub-step's carry and recomputes its inside, instead of the residuals of all of them
-        (fine_new, info), _ = jax.lax.scan(jax.checkpoint(sub), (levels.fine, info_c), ks)
+        fine_new, info = subcycle(
+            solver, self.overwrite_zone2, params, levels.fine, info_c, old, new, t, dt, self.time_ratio
+        )
         restricted = self.restrict_into(params, coarse_new, fine_new, t + dt)
         if self.conservative:
             restricted = self.reflux(restricted, levels.coarse, coarse_new, self.fine_gain(levels.fine, fine_new))
@@ -425,6 +403,50 @@ class TwoLevel(AbstractStepper):
         about to take coarse values, whose limit the coarse level's already is)."""
         fine = self.fine.stable_dt(params, levels.fine, ~self.zone2)
         return jnp.minimum(self.coarse.stable_dt(params, levels.coarse), self.time_ratio * fine)
+
+
+def overwritten(fine: State, fields: GridFields, zone2: Array, ghost: int) -> State:
+    """The fine state with its `zone2` cells set to the interior of the padded (`ghost` layers) prolonged fields."""
+    inner = (slice(ghost, -ghost),) * zone2.ndim
+    return State(
+        jnp.where(zone2, fields.rho[inner], fine.rho),
+        jnp.where(zone2, fields.mom[(slice(None),) + inner], fine.mom),
+        jnp.where(zone2, fields.ener[inner], fine.ener),
+    )
+
+
+def subcycle(
+    solver: LevelSolver,
+    overwrite,
+    params: Params,
+    fine: State,
+    info: StepInfo,
+    old: GridFields,
+    new: GridFields,
+    t,
+    dt,
+    n: int,
+) -> tuple[State, StepInfo]:
+    """`n` fine sub-steps of dt / n from t, zone 2 overwritten before each (`overwrite(fine, fields)`) by the
+    coarse fields interpolated linearly in time between `old` (at t) and `new` (at t + dt); the diagnostics are
+    combined with `info`'s. Reverse mode keeps each sub-step's carry and recomputes its inside (`jax.checkpoint`),
+    instead of the residuals of all of them."""
+    dt_f = dt / n
+
+    def sub(carry, k):
+        fine, info = carry
+        s = k / n
+        now = jax.tree.map(lambda o, w: o + s * (w - o), old, new)
+        fine, info_f = solver.step(params, overwrite(fine, now), t + k * dt_f, dt_f)
+        info = StepInfo(
+            jnp.maximum(info.max_displacement, info_f.max_displacement),
+            jnp.minimum(info.min_jacobian, info_f.min_jacobian),
+        )
+        return (fine, info), None
+
+    ks = jnp.arange(n, dtype=fine.rho.dtype)
+    (fine, info), _ = jax.lax.scan(jax.checkpoint(sub), (fine, info), ks)
+    return fine, info
 
 
 def restriction_ghost(axes: tuple[AxisBlock, ...]) -> int:

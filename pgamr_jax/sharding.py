@@ -42,7 +42,7 @@ from jax.sharding import PartitionSpec as P
 from .boundary import AbstractBoundary, GridFields, Periodic
 from .errors import InputError
 from .geometry.base import SLAB_AXIS, RowWindow
-from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost
+from .hierarchy import Levels, TwoLevel, _apply, restriction_ghost, subcycle
 from .physics import Params
 from .state import State
 from .step import LevelSolver, StepInfo
@@ -272,21 +272,9 @@ class ShardedTwoLevel(AbstractStepper):
             old = two.prolongate(params, levels.coarse, t)
             new = two.prolongate(params, coarse_new, t + dt)
             solver = self._fine_solver(index, old, new, t, dt)
-            n = two.time_ratio
-            dt_f = dt / n
-
-            def sub(carry, k):
-                fine, info = carry
-                now = jax.tree.map(lambda o, w: o + (k / n) * (w - o), old, new)
-                fine, info_f = solver.step(params, two.overwrite_zone2(fine, now), t + k * dt_f, dt_f)
-                info = StepInfo(
-                    jnp.maximum(info.max_displacement, info_f.max_displacement),
-                    jnp.minimum(info.min_jacobian, info_f.min_jacobian),
-                )
-                return (fine, info), None
-
-            ks = jnp.arange(n, dtype=levels.fine.rho.dtype)
-            (fine_new, info), _ = jax.lax.scan(sub, (levels.fine, info_c), ks)
+            fine_new, info = subcycle(
+                solver, two.overwrite_zone2, params, levels.fine, info_c, old, new, t, dt, two.time_ratio
+            )
             coarse_new = self._restrict(two, params, coarse_new, fine_new, t + dt, index)
             info = StepInfo(jax.lax.pmax(info.max_displacement, AXIS), jax.lax.pmin(info.min_jacobian, AXIS))
             return Levels(coarse_new, fine_new), info

@@ -1,9 +1,9 @@
-"""What the time loop drives: one interface for a level, the two-level hierarchy and their decomposed forms.
+"""What the time loop drives: one interface for a level, the two-level hierarchies and their decomposed forms.
 
 The loop (`driver`), the differentiable losses (`gradients`), the run report and the calibration only ever ask a
 stepper to step, to give its stable dt, and to describe its levels (solvers coarse first, the cells each owns in
-the composite solution, the steps each takes per step of the run) and to lay a state out on its devices. Each
-stepper says this about itself, so nothing outside it tells the kinds apart.
+the composite solution, where a state's levels lie, the steps each takes per step of the run) and to lay a state
+out on its devices. Each stepper says this about itself, so nothing outside it tells the kinds apart.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import equinox as eqx
 import numpy as np
 
 if TYPE_CHECKING:
+    from .geometry.base import AbstractGeometry
     from .physics import Params
     from .step import LevelSolver, StepInfo
 
@@ -39,6 +40,11 @@ class AbstractStepper(eqx.Module):
     @abc.abstractmethod
     def owned(self) -> tuple[np.ndarray, ...]:
         """Per level, the cells that belong to the composite solution."""
+
+    def placed(self, state: Any) -> tuple[tuple[AbstractGeometry, ...], tuple[np.ndarray, ...]]:
+        """Per level of a concrete state: the geometry of the cells it holds and the cells it owns in the composite
+        solution. The static ones (`levels`, `owned`), unless placement is data (`adaptive.AdaptiveTwoLevel`)."""
+        return tuple(lv.geometry for lv in self.levels), self.owned
 
     @property
     @abc.abstractmethod

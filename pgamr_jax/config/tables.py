@@ -341,19 +341,58 @@ class PrecisionConfig:
 
 @dataclass(frozen=True)
 class RefinementConfig:
-    """``[refinement]``: a static fine block refined ``ratio`` times in space and time (the paper: 8).
+    """``[refinement]``: a fine level refined ``ratio`` times in space and time (the paper: 8), either a static
+    block (``extent``) or a window that the flow places (``window``, `pgamr_jax/adaptive.py`).
 
     ``extent``: on cartesian grids lo, hi per axis (edges on coarse cell faces); on polar2d and radial1d the block
-    radius R_f (the fine level is r < R_f, on polar2d the whole circle, refined in r only)."""
+    radius R_f (the fine level is r < R_f, on polar2d the whole circle, refined in r only).
+    ``window``: the width along axis 0 (x) of a fine window over the whole of the other axes, on coarse cell faces,
+    moved every ``every`` coarse steps to cover the most cells whose scaled density or pressure jump exceeds
+    ``threshold``, widened by ``buffer`` coarse cells (Cartesian grids)."""
 
     ratio: int = 2
     """refinement ratio in space and time, >= 2"""
     extent: tuple[float, ...] = ()
-    """cartesian: lo, hi per axis on coarse faces; polar2d / radial1d: the block radius R_f"""
+    """static block: cartesian: lo, hi per axis on coarse faces; polar2d / radial1d: the block radius R_f"""
+    window: float | None = None
+    """adaptive window: its width along axis 0, > 0, on coarse cell faces (instead of extent)"""
+    threshold: float | None = None
+    """window: the scaled jump abs(f_j+1 - f_j-1) / (f_j+1 + f_j-1) of rho or p above which a coarse cell is marked
+    (default 0.1; < 0 marks every cell, >= 1 none)"""
+    every: int | None = None
+    """window: coarse steps between regriddings, >= 1 (default 1)"""
+    buffer: int | None = None
+    """window: coarse cells by which the marked cells are widened, >= 0 (default 2)"""
 
     def __post_init__(self) -> None:
         _set(self, "ratio", integer(ge=2)("refinement.ratio", self.ratio))
         _set(self, "extent", vector()("refinement.extent", self.extent))
+        if self.window is None:
+            for key in ("threshold", "every", "buffer"):
+                if getattr(self, key) is not None:
+                    raise ConfigError(f"refinement.{key}: only with refinement.window (an adaptive window)")
+            return
+        if self.extent:
+            raise ConfigError("refinement: give either 'extent' (a static block) or 'window' (an adaptive one)")
+        _set(self, "window", real(gt=0)("refinement.window", self.window))
+        defaults = {"threshold": 0.1, "every": 1, "buffer": 2}
+        for key, value in defaults.items():
+            if getattr(self, key) is None:
+                _set(self, key, value)
+        _set(self, "threshold", real()("refinement.threshold", self.threshold))
+        _set(self, "every", integer(ge=1)("refinement.every", self.every))
+        _set(self, "buffer", integer(ge=0)("refinement.buffer", self.buffer))
+
+    def window_cells(self, grid: GridConfig) -> int:
+        """The window's width in coarse cells of axis 0 (ConfigError naming `refinement.window` off a face)."""
+        lo, hi, n = grid.spec.build(grid).logical_axes[0]
+        cells = self.window * n / (hi - lo)
+        if abs(cells - round(cells)) > 1e-9 or not 0 < round(cells) <= n:
+            raise ConfigError(
+                f"refinement.window: {show(self.window)} is not a whole number of coarse cells ({cells:.6g}) "
+                f"within the grid's {n}"
+            )
+        return int(round(cells))
 
 
 @dataclass(frozen=True)
@@ -371,6 +410,9 @@ class ParallelConfig:
 def check_block(ref: RefinementConfig, grid: GridConfig) -> None:
     """The fine block lies inside the domain, on coarse cell faces (`hierarchy.block_axes`, the solver's rule, on the
     geometry that the grid builds)."""
+    if ref.window is not None:
+        ref.window_cells(grid)
+        return
     try:
         block_axes(grid.spec.build(grid), tuple(ref.extent), ref.ratio)
     except ValueError as exc:

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import io
+from ..adaptive import AdaptiveTwoLevel
 from ..config import Config
 from ..driver import Carry, RunTimings, failure_message, levels_of, simulate
 from ..errors import InputError
@@ -43,7 +44,11 @@ def restart_state(problem: Problem, path: str | os.PathLike) -> tuple[State | Le
             raise RestartError(f"restart: {path} carries no solver state (group level{k}/conserved)")
         c = level.conserved
         states.append(State(*(jnp.asarray(c[q], dtype) for q in ("rho", "mom", "ener"))))
-    state = states[0] if len(states) == 1 else Levels(*states)
+    if isinstance(problem.solver, AdaptiveTwoLevel):
+        fine = snap.levels[1]
+        state = problem.solver.restored(*states, fine.coords["x"], fine.owned, int(snap.step))
+    else:
+        state = states[0] if len(states) == 1 else Levels(*states)
     return state, float(snap.time), int(snap.step)
 
 

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..adaptive import AdaptiveTwoLevel
 from ..config import Config, ConfigError
 from ..driver import TimeControl
 from ..geometry.base import AbstractGeometry
@@ -104,8 +105,19 @@ def build(cfg: Config) -> Problem:
         stepper, initial, split = solver, scene.initial(geometry, params), decompose
     else:
         ref = cfg.refinement
-        stepper = TwoLevel.build(solver, block_axes(geometry, tuple(ref.extent), ref.ratio))
-        initial, split = stepper.initial(lambda g: scene.initial(g, params)), decompose_two
+        if ref.window is not None:
+            if cfg.devices > 1:
+                raise ConfigError("parallel.devices: an adaptive window (refinement.window) runs on one device")
+            try:
+                stepper = AdaptiveTwoLevel.build(
+                    solver, ref.ratio, ref.window_cells(cfg.grid), ref.threshold, ref.every, ref.buffer
+                )
+            except ValueError as err:
+                raise ConfigError(err) from None
+            initial, split = stepper.initial(lambda g: scene.initial(g, params), params), None
+        else:
+            stepper = TwoLevel.build(solver, block_axes(geometry, tuple(ref.extent), ref.ratio))
+            initial, split = stepper.initial(lambda g: scene.initial(g, params)), decompose_two
     if cfg.devices > 1:
         try:
             stepper = split(stepper, cfg.devices)

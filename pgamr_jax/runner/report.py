@@ -76,7 +76,7 @@ def figures(result: Result) -> dict[str, Figure]:
     gamma = p.cfg.physics.gamma
     data = result.level_data()
     n_levels = len(data)
-    owned = p.owned
+    geometries, owned = result.placement
     cells = "+".join("x".join(map(str, lv.geometry.shape)) for lv in p.levels)
     title = f"{p.cfg.scene.name}, t = {result.time:.4g}, {cells} cells"
     exact_levels = [result.exact(k) for k in range(n_levels)]
@@ -133,7 +133,7 @@ def figures(result: Result) -> dict[str, Figure]:
             interface_r=edges[0] if edges else None,
         )
     for k, d in enumerate(data):
-        lv_geo = p.levels[k].geometry
+        lv_geo = geometries[k]
         ex = exact_levels[k]
         x, y = d.coords["x"], d.coords["y"]
         j, s_cut, cut_label = lv_geo.map_cut(x, y)

@@ -6,6 +6,7 @@ Error metrics are the scene's (`AbstractScene.errors`); summary, figures and fil
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from matplotlib.figure import Figure
 from .. import io
 from ..config import config_to_toml
 from ..driver import Carry, RunTimings, levels_of
+from ..geometry.base import AbstractGeometry
 from ..hierarchy import Levels
 from ..state import State
 from .problem import Problem
@@ -40,6 +42,12 @@ class Result:
         """Per-level states, coarse first."""
         return levels_of(self.carry.state)
 
+    @functools.cached_property
+    def placement(self) -> tuple[tuple[AbstractGeometry, ...], tuple[np.ndarray, ...]]:
+        """Per level, the geometry of the cells the final state holds and the cells it owns
+        (`AbstractStepper.placed`)."""
+        return self.problem.solver.placed(self.carry.state)
+
     @property
     def time(self) -> float:
         return float(self.carry.t)
@@ -51,13 +59,14 @@ class Result:
     def exact(self, level: int = 0):
         """Exact primitives (rho, u, p) on a level at the final time, or None."""
         p = self.problem
-        return p.scene.exact(p.levels[level].geometry, self.time, p.cfg.physics.gamma)
+        return p.scene.exact(self.placement[0][level], self.time, p.cfg.physics.gamma)
 
     def composite(self, fn) -> np.ndarray:
         """fn(level index, state, geometry) -> cell array, over the owned cells of every level, concatenated."""
         parts = []
-        for k, (solver, st, own) in enumerate(zip(self.problem.levels, self.states, self.problem.owned, strict=True)):
-            parts.append(np.asarray(fn(k, st, solver.geometry))[..., own])
+        geos, owned = self.placement
+        for k, (geo, st, own) in enumerate(zip(geos, self.states, owned, strict=True)):
+            parts.append(np.asarray(fn(k, st, geo))[..., own])
         return np.concatenate(parts, axis=-1)
 
     def errors(self) -> dict[str, float]:
@@ -78,7 +87,7 @@ class Result:
 
     def _level_data(self, k: int) -> io.LevelData:
         p = self.problem
-        geo = p.levels[k].geometry
+        geo, owned = self.placement[0][k], self.placement[1][k]
         s = self.states[k]
         return io.LevelData(
             geometry=geo.name,
@@ -87,7 +96,7 @@ class Result:
             e=np.asarray(s.internal_energy(p.params)),
             u=np.moveaxis(np.asarray(s.velocity()), 0, -1),
             volume=np.asarray(geo.volumes(0)),
-            owned=p.owned[k],
+            owned=owned,
             coords=geo.output_coords(),
             conserved={"rho": np.asarray(s.rho), "mom": np.asarray(s.mom), "ener": np.asarray(s.ener)},
             nodes=geo.output_nodes(),

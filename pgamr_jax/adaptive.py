@@ -1,0 +1,462 @@
+"""Adaptive two levels: a fine window along logical axis 0 that the flow places, moved between coarse steps.
+
+The window is `count` coarse cells of axis 0, refined `ratio` times in space and time (the other axes refined
+whole), at an offset that is data: the state carries it (`Placement`), so the shapes never change and one compiled
+step serves every placement. The fine level's geometry is the whole fine grid's with a `RowWindow` at the offset,
+as a device's slab is (`sharding.py`): its position-dependent constants are the whole grid's rows.
+
+The coupling is `hierarchy.TwoLevel`'s: zone 2 (`LevelSolver.step_radius` fine cells) along each side of the
+window that faces the coarse level, overwritten by the coarse solution before every sub-step; ghosts filled from
+the coarse level there and by the domain's condition where the window touches the domain's edge (`WindowEdge`);
+M'4 prolongation and restriction with the positive fallback. The transfer weights depend only on positions
+relative to the window, so one matrix per side configuration serves every offset, applied to a dynamic slice of
+the coarse rows. The fine level's repair is split at the ghosts' front of both sides (`WindowSolver`), so zone 2
+holds no repair radius.
+
+Regridding, every `every` coarse steps, after the restriction (`regrid`):
+
+* the indicator on the coarse level (`indicator`): the scaled jumps |f_j+1 - f_j-1| / (f_j+1 + f_j-1) of density
+  and pressure, the largest over the other axes: dimensionless in [0, 1], about 1 at a shock or contact whatever
+  its strength, of the order of h |f'| / f in smooth flow, so one threshold serves every scene;
+* the cells above `threshold`, widened by `buffer` coarse cells, are marked;
+* the window takes the offset that covers the most marked cells (the middle of the best offsets, so that a
+  feature narrower than the window is centred in it); with none marked the window is inactive and the composite
+  solution is the coarse level's until some are;
+* the fine cells that stay inside the window keep their values; the others take the coarse solution interpolated
+  (M'4), which keeps a uniform state uniform.
+
+Like the static block, the coupling is not conservative; the window keeps the marked features (shocks) inside,
+so they do not cross its interface.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
+
+from .boundary import AbstractBoundary, GridFields, Periodic, interior, pad, set_slab
+from .errors import InputError
+from .geometry.base import AbstractGeometry, RowWindow
+from .hierarchy import (
+    POSITIVE_TRANSFER_KERNEL,
+    TRANSFER_KERNEL,
+    AxisBlock,
+    CoarseFill,
+    Levels,
+    _apply,
+    _outer,
+    _placeholder,
+    _transfer,
+    overwritten,
+    subcycle,
+)
+from .physics import Params
+from .remeshing import admissible_fraction
+from .state import State
+from .step import LevelSolver, StepInfo
+from .stepper import AbstractStepper
+
+
+class Placement(eqx.Module):
+    """Where the fine window is: its first coarse cell of axis 0, whether it is active (some cells marked), and
+    the coarse steps taken (regridding every `every` of them)."""
+
+    offset: Int[Array, ""]
+    active: Bool[Array, ""]
+    steps: Int[Array, ""]
+
+
+class PlacedLevels(Levels):
+    """The two levels' states and the fine window's placement."""
+
+    placement: Placement
+
+
+class WindowEdge(AbstractBoundary):
+    """A window side's ghosts: the domain's condition where the window touches the domain's edge (traced),
+    the coarse level's data elsewhere."""
+
+    domain: AbstractBoundary
+    coarse: AbstractBoundary
+    at_edge: Bool[Array, ""]
+
+    def fill(self, fields, axis, side, ghost, t, centres, params):
+        own = self.domain.fill(fields, axis, side, ghost, t, centres, params)
+        other = self.coarse.fill(fields, axis, side, ghost, t, centres, params)
+        n = fields.rho.shape[axis]
+        cut = slice(0, ghost) if side == "lo" else slice(n - ghost, n)
+
+        def pick(f, a, b, lead):
+            idx = (slice(None),) * (lead + axis) + (cut,)
+            return set_slab(f, idx, jnp.where(self.at_edge, a[idx], b[idx]))
+
+        return GridFields(
+            pick(fields.rho, own.rho, other.rho, 0),
+            pick(fields.mom, own.mom, other.mom, 1),
+            pick(fields.ener, own.ener, other.ener, 0),
+            pick(fields.ratio, own.ratio, other.ratio, 0),
+        )
+
+    def image_sources(self, a, axis, side, ghost, lead):
+        return jnp.where(self.at_edge, self.domain.image_sources(a, axis, side, ghost, lead), a)
+
+
+class WindowSolver(LevelSolver):
+    """The fine window's level: its repair split at the front of the ghosts' influence from the sides of axis 0
+    that face the coarse level, which are traced (`sides_open`: lo, hi)."""
+
+    sides_open: Bool[Array, " 2"] | None = None
+
+    def repair_groups(self):
+        g = self.ghost
+        n = self.geometry.shape
+        depth = jnp.arange(-g, n[0] + g).reshape((-1,) + (1,) * (len(n) - 1))
+        lo, hi = self.sides_open[0], self.sides_open[1]
+        padded = tuple(k + 2 * g for k in n)
+        masks = [
+            jnp.broadcast_to((~lo | (depth >= front)) & (~hi | (n[0] - 1 - depth >= front)), padded)
+            for front in self._repair_fronts()
+        ]
+        return jnp.stack(masks)
+
+
+class AdaptiveTwoLevel(AbstractStepper):
+    """A coarse LevelSolver everywhere and a fine window along axis 0 placed by the coarse solution."""
+
+    coarse: LevelSolver
+    fine: WindowSolver
+    domain_edges: tuple[AbstractBoundary, AbstractBoundary]
+    """The domain's conditions on the sides of axis 0."""
+    ratio: int = eqx.field(static=True)
+    count: int = eqx.field(static=True)
+    """Coarse cells of axis 0 in the window."""
+    zone2_width: int = eqx.field(static=True)
+    every: int = eqx.field(static=True)
+    buffer: int = eqx.field(static=True)
+    threshold: float = eqx.field(static=True)
+    prolong: tuple[Array | None, ...]
+    """Per axis: axis 0 from the window's coarse rows (`coarse.ghost` beyond each side) to its padded fine rows;
+    the others as `TwoLevel`'s."""
+    restrict: tuple[Array, ...]
+    restrict_positive: tuple[Array, ...]
+    restricted_rows: Bool[Array, "4 count"]
+    """The window's coarse rows that get the fine solution, for each side configuration (2 lo_open + hi_open)."""
+    across: Bool[Array, " *other"]
+    """The cells of the other axes that a restricted row restricts (all of them: those axes are refined whole)."""
+
+    @staticmethod
+    def build(
+        coarse: LevelSolver, ratio: int, count: int, threshold: float, every: int = 1, buffer: int = 2
+    ) -> AdaptiveTwoLevel:
+        """Derive the window's fine level, zone 2 and transfer matrices. Raises InputError naming
+        `refinement.window` where the geometry or the domain cannot hold a moving window."""
+        geo = coarse.geometry
+        if geo.block_is_disc or geo.corrects_volume_defect:
+            raise InputError(
+                f"refinement.window: a moving fine window needs a Cartesian grid, got {geo.name} (its fine level "
+                "would need the volume-defect correction split at the window's sides)"
+            )
+        n = geo.shape[0]
+        lo_b, hi_b = coarse.boundaries[0]
+        if not 0 < count <= n:
+            raise InputError(f"refinement.window: {count} coarse cells, the grid has {n} along axis 0")
+        if count < n and (isinstance(lo_b, Periodic) or isinstance(hi_b, Periodic)):
+            raise InputError("refinement.window: a moving window needs a non-periodic axis 0")
+        coarse = dataclasses.replace(coarse, loop_stages=coarse.remesher.compiles_slowly)
+        whole = tuple(AxisBlock(ratio, 0, k, k) for k in geo.shape)
+        fine_geo = dataclasses.replace(geo.refine(whole), window=RowWindow(count * ratio, jnp.zeros((), jnp.int32)))
+        bounds = ((_placeholder(), _placeholder()),) + tuple(coarse.boundaries[1:])
+        sides = ((True, True),) + ((False, False),) * (geo.ndim - 1)
+        fine = WindowSolver(
+            fine_geo, bounds, coarse.remesher, coarse.scheme, coarse.loop_stages, sides, jnp.ones(2, bool)
+        )
+        w2 = fine.step_radius
+        nf, gf, gc, gr = count * ratio, fine.ghost, coarse.ghost, TRANSFER_KERNEL.radius * ratio
+        x_f = (np.arange(-gf, nf + gf) + 0.5) / ratio - 0.5
+        p0 = _transfer(x_f, np.arange(-gc, count + gc, dtype=float))
+        if np.any(p0[:, [0, -1]] != 0.0):
+            raise InputError("refinement.ratio: the coarse ghost layers are too thin for the window's prolongation")
+        x_r = (np.arange(-gr, nf + gr) + 0.5) / ratio - 0.5
+        nodes = np.arange(count, dtype=float)
+        w0 = _transfer(nodes, x_r)
+        rows = []
+        for lo, hi in ((False, False), (False, True), (True, False), (True, True)):
+            i = np.arange(nf)
+            z2 = (lo & (i < w2)) | (hi & (i >= nf - w2))
+            i_pad = np.arange(-gr, nf + gr)
+            bad = (i_pad < 0) & lo | (i_pad >= nf) & hi
+            bad[gr : gr + nf] |= z2
+            rows.append(~np.any((w0 != 0.0) & bad[None, :], axis=1))
+        if not rows[3].any():
+            raise InputError(
+                f"refinement.window: {count} coarse cells leave no cell to restrict inside zone 2 ({w2} fine cells "
+                "on each side): widen the window"
+            )
+        prolong, restrict, positive = (
+            [jnp.asarray(p0)],
+            [jnp.asarray(w0)],
+            [jnp.asarray(_transfer(nodes, x_r, POSITIVE_TRANSFER_KERNEL))],
+        )
+        for ax in whole[1:]:
+            prolong.append(jnp.asarray(_transfer(ax.coarse_position(gf), np.arange(-gc, ax.n_coarse + gc))))
+            x = ax.coarse_position(gr)
+            k_nodes = np.arange(ax.count, dtype=float)
+            restrict.append(jnp.asarray(_transfer(k_nodes, x)))
+            positive.append(jnp.asarray(_transfer(k_nodes, x, POSITIVE_TRANSFER_KERNEL)))
+        across = _outer([np.ones(k, bool) for k in geo.shape[1:]]) if geo.ndim > 1 else np.ones((), bool)
+        return AdaptiveTwoLevel(
+            coarse,
+            fine,
+            (lo_b, hi_b),
+            ratio,
+            count,
+            w2,
+            every,
+            buffer,
+            float(threshold),
+            tuple(prolong),
+            tuple(restrict),
+            tuple(positive),
+            jnp.asarray(np.stack(rows)),
+            jnp.asarray(across),
+        )
+
+    # -- what a placement means ----------------------------------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        """Coarse cells of axis 0."""
+        return self.coarse.geometry.shape[0]
+
+    def sides_open(self, offset) -> tuple[Array, Array]:
+        """Whether the window's lo and hi sides face the coarse level (not the domain's edge)."""
+        return offset > 0, offset + self.count < self.n
+
+    def zone2(self, placement: Placement) -> Bool[Array, " *fine"]:
+        lo, hi = self.sides_open(placement.offset)
+        nf, w2 = self.count * self.ratio, self.zone2_width
+        i = jnp.arange(nf)
+        band = (lo & (i < w2)) | (hi & (i >= nf - w2))
+        return jnp.broadcast_to(band.reshape((-1,) + (1,) * (self.coarse.geometry.ndim - 1)), self.fine.geometry.shape)
+
+    def _rows_restricted(self, placement: Placement) -> Bool[Array, " count"]:
+        lo, hi = self.sides_open(placement.offset)
+        return self.restricted_rows[2 * lo.astype(jnp.int32) + hi.astype(jnp.int32)] & placement.active
+
+    def restricted(self, placement: Placement) -> Bool[Array, " *coarse"]:
+        """The coarse cells that the fine level owns (they get its solution at every step)."""
+        rows = self._rows_restricted(placement)
+        window = rows.reshape((-1,) + (1,) * self.across.ndim) & self.across[None]
+        zero = jnp.zeros((), placement.offset.dtype)
+        start = (placement.offset,) + (zero,) * (self.coarse.geometry.ndim - 1)
+        return jax.lax.dynamic_update_slice(jnp.zeros(self.coarse.geometry.shape, bool), window, start)
+
+    def fine_owned(self, placement: Placement) -> Bool[Array, " *fine"]:
+        rows = jnp.repeat(self._rows_restricted(placement), self.ratio)
+        shape = self.fine.geometry.shape
+        return jnp.broadcast_to(rows.reshape((-1,) + (1,) * (len(shape) - 1)), shape)
+
+    def block_axes(self, offset: int) -> tuple[AxisBlock, ...]:
+        """The window at a concrete offset as a static block."""
+        rest = tuple(AxisBlock(self.ratio, 0, k, k) for k in self.coarse.geometry.shape[1:])
+        return (AxisBlock(self.ratio, int(offset), self.count, self.n),) + rest
+
+    def block_geometry(self, offset: int) -> AbstractGeometry:
+        """The fine level's geometry at a concrete offset, unwindowed (outputs, exact solutions, initial states)."""
+        return self.coarse.geometry.refine(self.block_axes(offset))
+
+    def placed_solver(self, placement: Placement, boundaries=None) -> WindowSolver:
+        """The fine level with its window at the placement (ghosts of axis 0 as `boundaries`, default unchanged)."""
+        lo, hi = self.sides_open(placement.offset)
+        window = RowWindow(self.count * self.ratio, (placement.offset * self.ratio).astype(jnp.int32))
+        solver = eqx.tree_at(lambda s: (s.geometry.window, s.sides_open), self.fine, (window, jnp.stack([lo, hi])))
+        if boundaries is not None:
+            solver = eqx.tree_at(lambda s: s.boundaries, solver, (boundaries,) + tuple(self.fine.boundaries[1:]))
+        return solver
+
+    # -- the stepper's description -------------------------------------------------------------------------
+
+    @property
+    def levels(self) -> tuple[LevelSolver, ...]:
+        return (self.coarse, self.fine)
+
+    @property
+    def owned(self) -> tuple[np.ndarray, ...]:
+        raise AttributeError("AdaptiveTwoLevel.owned: the owned cells move with the window, use placed(state)")
+
+    def placed(self, state: PlacedLevels):
+        pl = state.placement
+        geos = (self.coarse.geometry, self.block_geometry(int(pl.offset)))
+        return geos, (~np.asarray(self.restricted(pl)), np.asarray(self.fine_owned(pl)))
+
+    @property
+    def substeps(self) -> tuple[int, ...]:
+        return (1, self.ratio)
+
+    def place(self, state):
+        return state
+
+    def initial(self, state_of, params: Params) -> PlacedLevels:
+        """Both levels' initial states from `state_of(geometry) -> State`, the window where the indicator puts it."""
+        coarse = state_of(self.coarse.geometry)
+        offset, active = self.placement_for(params, coarse)
+        fine = state_of(self.block_geometry(int(offset)))
+        return PlacedLevels(coarse, fine, Placement(offset, active, jnp.zeros((), jnp.int32)))
+
+    def restored(self, coarse: State, fine: State, fine_x: np.ndarray, fine_owned: np.ndarray, steps: int):
+        """The placed levels of a snapshot: the offset from the fine level's cell centres along axis 0, active
+        where it owns cells (a restart)."""
+        lo, hi, n = self.coarse.geometry.logical_axes[0]
+        first = float(np.asarray(fine_x).reshape(fine.rho.shape)[(0,) * fine.rho.ndim])
+        offset = round(((first - lo) * n * self.ratio / (hi - lo) - 0.5) / self.ratio)
+        placement = Placement(
+            jnp.asarray(offset, jnp.int32), jnp.asarray(bool(np.any(fine_owned))), jnp.asarray(steps, jnp.int32)
+        )
+        return PlacedLevels(coarse, fine, placement)
+
+    # -- the exchange --------------------------------------------------------------------------------------
+
+    def prolongate(self, params: Params, coarse: State, t, offset) -> GridFields:
+        """The coarse solution at time t interpolated (M'4) at the centres of the window's padded fine grid."""
+        fields = self.coarse.padded_fields(params, coarse, t)
+        rows = self.count + 2 * self.coarse.ghost
+        keep = tuple(slice(None) for _ in self.prolong)
+
+        def p(a, lead):
+            a = jax.lax.dynamic_slice_in_dim(a, offset, rows, lead)
+            return _apply(self.prolong, a, lead, keep)
+
+        rho = p(fields.rho, 0)
+        return GridFields(rho, p(fields.mom, 1), p(fields.ener, 0), jnp.ones_like(rho))
+
+    def restrict_into(self, params: Params, coarse: State, fine: State, t, placement: Placement) -> State:
+        """The restricted coarse rows get the fine particles remeshed onto them (M'4, toward the B-spline where
+        M'4 is inadmissible), as `TwoLevel.restrict_into` on the window."""
+        gr = TRANSFER_KERNEL.radius * self.ratio
+        solver = self.placed_solver(placement)
+        geo = solver.geometry
+        fields = GridFields(pad(fine.rho, gr), pad(fine.mom, gr, 1), pad(fine.ener, gr), pad(fine.rho, gr))
+        centres = geo.centres(gr)
+        lo, hi = self.sides_open(placement.offset)
+        for side, b, is_open in (("lo", self.domain_edges[0], lo), ("hi", self.domain_edges[1], hi)):
+            filled = b.fill(fields, 0, side, gr, t, centres, params)
+            fields = jax.tree.map(lambda f, z, o=is_open: jnp.where(o, z, f), filled, fields)
+        for axis, (lo_b, hi_b) in enumerate(self.coarse.boundaries[1:], start=1):
+            for side, b in (("lo", lo_b), ("hi", hi_b)):
+                fields = b.fill(fields, axis, side, gr, t, centres, params)
+        stacked = jnp.concatenate([fields.rho[None], fields.mom, fields.ener[None]]) * geo.volumes(gr)
+        inner = tuple(slice(gr, -gr) for _ in self.prolong)
+        cvol = jax.lax.dynamic_slice_in_dim(self.coarse.geometry.volumes(0), placement.offset, self.count, 0)
+        high = _apply(self.restrict, stacked, 1, inner) / cvol
+        low = _apply(self.restrict_positive, stacked, 1, inner) / cvol
+        d = geo.vector_dim
+        c = admissible_fraction(low, high - low, d)
+        out = low + c * (high - low)
+        mask = jax.lax.dynamic_slice_in_dim(self.restricted(placement), placement.offset, self.count, 0)
+
+        def put(a, new, lead):
+            old = jax.lax.dynamic_slice_in_dim(a, placement.offset, self.count, lead)
+            zero = jnp.zeros((), placement.offset.dtype)
+            start = (zero,) * lead + (placement.offset,) + (zero,) * (a.ndim - lead - 1)
+            return jax.lax.dynamic_update_slice(a, jnp.where(mask, new, old), start)
+
+        return State(put(coarse.rho, out[0], 0), put(coarse.mom, out[1 : 1 + d], 1), put(coarse.ener, out[1 + d], 0))
+
+    # -- the step ------------------------------------------------------------------------------------------
+
+    def step(self, params: Params, levels: PlacedLevels, t, dt) -> tuple[PlacedLevels, StepInfo]:
+        """One coarse step: coarse dt; while the window is active, `ratio` fine sub-steps fed by the coarse level
+        and the restriction; then, every `every` steps, the regridding."""
+        pl = levels.placement
+        coarse_new, info_c = self.coarse.step(params, levels.coarse, t, dt)
+
+        def refined(_):
+            old = self.prolongate(params, levels.coarse, t, pl.offset)
+            new = self.prolongate(params, coarse_new, t + dt, pl.offset)
+            lo, hi = self.sides_open(pl.offset)
+            fill = CoarseFill(old, new, jnp.asarray(t), jnp.asarray(dt))
+            edges = (WindowEdge(self.domain_edges[0], fill, ~lo), WindowEdge(self.domain_edges[1], fill, ~hi))
+            solver = self.placed_solver(pl, edges)
+            zone2 = self.zone2(pl)
+
+            def overwrite(fine, fields):
+                return overwritten(fine, fields, zone2, solver.ghost)
+
+            fine, info = subcycle(solver, overwrite, params, levels.fine, info_c, old, new, t, dt, self.ratio)
+            return self.restrict_into(params, coarse_new, fine, t + dt, pl), fine, info
+
+        def coarse_only(_):
+            return coarse_new, levels.fine, info_c
+
+        coarse, fine, info = jax.lax.cond(pl.active, refined, coarse_only, None)
+        steps = pl.steps + 1
+        placed = PlacedLevels(coarse, fine, Placement(pl.offset, pl.active, steps))
+        if self.every == 1:
+            return self.regrid(params, placed, t + dt), info
+        due = steps % self.every == 0
+        return jax.lax.cond(due, lambda s: self.regrid(params, s, t + dt), lambda s: s, placed), info
+
+    def stable_dt(self, params: Params, levels: PlacedLevels):
+        """The coarse level's limit and, while the window is active, `ratio` times the fine level's over zone 1."""
+        pl = levels.placement
+        c = self.coarse.stable_dt(params, levels.coarse)
+        f = self.placed_solver(pl).stable_dt(params, levels.fine, ~self.zone2(pl))
+        return jnp.where(pl.active, jnp.minimum(c, self.ratio * f), c)
+
+    # -- placement ---------------------------------------------------------------------------------------
+
+    def placement_for(self, params: Params, coarse: State) -> tuple[Int[Array, ""], Bool[Array, ""]]:
+        """The offset that covers the most marked coarse cells (the middle of the best), and whether any is."""
+        marked = indicator(params, coarse) > self.threshold
+        if self.buffer:
+            k = jnp.ones(2 * self.buffer + 1)
+            marked = jnp.convolve(marked.astype(k.dtype), k, mode="same") > 0.5
+        cum = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(marked.astype(jnp.int32))])
+        covered = cum[self.count :] - cum[: self.n - self.count + 1]
+        best = covered == jnp.max(covered)
+        first = jnp.argmax(best).astype(jnp.int32)
+        last = self.n - self.count - jnp.argmax(best[::-1]).astype(jnp.int32)
+        return ((first + last) // 2).astype(jnp.int32), jnp.any(marked)
+
+    def regrid(self, params: Params, levels: PlacedLevels, t) -> PlacedLevels:
+        """The window moved to where the indicator puts it (kept where nothing is marked): the fine cells that
+        stay inside keep their values, the others take the coarse solution interpolated."""
+        pl = levels.placement
+        offset, active = self.placement_for(params, levels.coarse)
+        offset = jnp.where(active, offset, pl.offset)
+        nf = self.count * self.ratio
+        src = jnp.arange(nf, dtype=offset.dtype) + (offset - pl.offset) * self.ratio
+        kept = pl.active & (src >= 0) & (src < nf)
+        src = jnp.clip(src, 0, nf - 1)
+        fresh = self.prolongate(params, levels.coarse, t, offset)
+        g = self.fine.ghost
+
+        def moved(a, new, lead):
+            shape = (1,) * lead + (nf,) + (1,) * (a.ndim - lead - 1)
+            return jnp.where(kept.reshape(shape), jnp.take(a, src, axis=lead), interior(new, g, lead))
+
+        fine = State(
+            moved(levels.fine.rho, fresh.rho, 0),
+            moved(levels.fine.mom, fresh.mom, 1),
+            moved(levels.fine.ener, fresh.ener, 0),
+        )
+        return PlacedLevels(levels.coarse, fine, Placement(offset, active, pl.steps))
+
+
+def indicator(params: Params, state: State) -> Float[Array, " n"]:
+    """Per coarse cell of axis 0, the largest scaled jump |f_j+1 - f_j-1| / (f_j+1 + f_j-1) of density and
+    pressure over the other axes (the edge cells compared with themselves): in [0, 1]."""
+    out = None
+    for f in (state.rho, state.pressure(params)):
+        padded = jnp.concatenate([f[:1], f, f[-1:]], axis=0)
+        up, down = padded[2:], padded[:-2]
+        den = up + down
+        jump = jnp.where(den > 0.0, jnp.abs(up - down) / jnp.where(den > 0.0, den, 1.0), 0.0)
+        jump = jnp.max(jump.reshape(jump.shape[0], -1), axis=1)
+        out = jump if out is None else jnp.maximum(out, jump)
+    return out

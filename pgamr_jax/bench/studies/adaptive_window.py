@@ -1,0 +1,94 @@
+"""The adaptive window against the uniform grids and the static block: error and steady time on Sod, in 1D and as
+a planar problem on a 2D band, and the indicator's threshold and width.
+
+    python -m pgamr_jax.bench.studies.adaptive_window   ->   benchmarks/results/adaptive_window-<date>.json
+
+Per run: L1(rho) against the exact solution over the composite solution, steady and compile time, steps, and for
+the window its final offset and the fraction of the domain it covers. "every = 1000" regrids once in the run
+(at its start), so its time against "every = 1" is the cost of regridding every step. One process, back to back,
+float64. Not a test: tests/test_adaptive.py asserts the bars.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import platform
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from pgamr_jax import load_config, run  # noqa: E402
+from pgamr_jax.bench.studies import RESULTS  # noqa: E402
+
+
+def band_cells(n: int) -> int:
+    """Cells across y of the 2D band: about n / 6, even, square cells."""
+    return n // 6 + (n // 6) % 2
+
+
+def grid_keys(grid: str, n: int, coarse_n: int) -> list[str]:
+    """Sod along x on n cells: 1D, or a 2D band of height band_cells(coarse_n) / coarse_n (the same band at
+    every n, so that its cost is a 2D grid's)."""
+    if grid == "1d":
+        return [f"grid.n=[{n}]"]
+    height = band_cells(coarse_n) / coarse_n
+    return [
+        'grid.geometry="cartesian2d"',
+        f"grid.n=[{n}, {band_cells(coarse_n) * n // coarse_n}]",
+        "grid.lo=[0.0, 0.0]",
+        f"grid.hi=[1.0, {height}]",
+    ]
+
+
+def runs(grid: str, n: int, ratio: int) -> list[tuple[str, list[str]]]:
+    coarse = grid_keys(grid, n, n)
+    static = [0.2, 0.95] + ([] if grid == "1d" else [0.0, band_cells(n) / n])
+    window = [*coarse, f"refinement.ratio={ratio}"]
+    return [
+        (f"uniform {n}", coarse),
+        (f"uniform {n * ratio}", grid_keys(grid, n * ratio, n)),
+        ("static block [0.2, 0.95]", [*window, f"refinement.extent={static}"]),
+        ("window 0.4", [*window, "refinement.window=0.4"]),
+        ("window 0.4, every = 1000", [*window, "refinement.window=0.4", "refinement.every=1000"]),
+        ("window 0.4, threshold 0.05", [*window, "refinement.window=0.4", "refinement.threshold=0.05"]),
+        ("window 0.4, threshold 0.2", [*window, "refinement.window=0.4", "refinement.threshold=0.2"]),
+        ("window 0.3", [*window, "refinement.window=0.3"]),
+    ]
+
+
+def measure(grid: str, label: str, overrides: list[str]) -> dict:
+    cfg = load_config("sod", overrides)
+    result = run(cfg)
+    row = {"grid": grid, "run": label, "cells": [list(lv.geometry.shape) for lv in result.problem.levels]}
+    row |= {"failure": result.failure, "steps": result.steps}
+    row |= {"wall_s": result.timings.wall_s, "compile_s": result.timings.compile_s}
+    row |= {"l1_rho": float(result.errors()["l1_rho"])}
+    ref = cfg.refinement
+    if ref is not None and ref.window is not None:
+        lo, hi, n = result.problem.geometry.logical_axes[0]
+        row |= {"offset_x": lo + int(result.state.placement.offset) * (hi - lo) / n, "fine_fraction": ref.window}
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=100, help="coarse cells along x")
+    parser.add_argument("--ratio", type=int, default=4)
+    parser.add_argument("--grids", nargs="*", default=["1d", "2d_band"])
+    args = parser.parse_args()
+    rows = []
+    for grid in args.grids:
+        for label, overrides in runs(grid, args.n, args.ratio):
+            rows.append(measure(grid, label, overrides))
+            print(json.dumps(rows[-1]), flush=True)
+    out = RESULTS / f"adaptive_window-{datetime.date.today().isoformat()}.json"
+    meta = {"machine": platform.platform(), "processor": platform.processor(), "jax": jax.__version__}
+    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

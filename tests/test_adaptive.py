@@ -1,0 +1,205 @@
+"""The adaptive window: placement as data, regridding, the limits of the indicator, zone 2, runs against exact."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pgamr_jax import io
+from pgamr_jax.adaptive import AdaptiveTwoLevel, PlacedLevels, Placement, WindowEdge, indicator
+from pgamr_jax.boundary import GridFields
+from pgamr_jax.config import ConfigError, load_config
+from pgamr_jax.driver import TimeControl, simulate
+from pgamr_jax.hierarchy import CoarseFill, TwoLevel, block_axes
+from pgamr_jax.physics import Params
+from pgamr_jax.runner import build, run
+from pgamr_jax.runner.loop import restart_state
+from pgamr_jax.state import State
+
+
+def _sod(n: int, *overrides: str):
+    return build(load_config("sod", [f"grid.n=[{n}]", *overrides]))
+
+
+def _window(problem, ratio: int, count: int, threshold: float, **kw) -> AdaptiveTwoLevel:
+    return AdaptiveTwoLevel.build(problem.solver, ratio, count, threshold, **kw)
+
+
+def _at(offset: int, active: bool = True) -> Placement:
+    return Placement(jnp.asarray(offset, jnp.int32), jnp.asarray(active), jnp.zeros((), jnp.int32))
+
+
+def _uniform(params: Params, geometry) -> State:
+    shape = geometry.shape
+    u = np.full((geometry.vector_dim,) + shape, 0.3)
+    return State.from_primitives(params, jnp.ones(shape), jnp.asarray(u), jnp.full(shape, 0.7))
+
+
+def test_regridding_keeps_a_uniform_state_uniform():
+    """Every cell marked (threshold < 0): the window moves from the edge to the middle, and the cells it takes
+    from the coarse level (interpolated) keep the uniform state to round-off."""
+    problem = _sod(60)
+    ad = _window(problem, 4, 20, -1.0)
+    params = problem.params
+    coarse = _uniform(params, ad.coarse.geometry)
+    fine = _uniform(params, ad.fine.geometry)
+    moved = ad.regrid(params, PlacedLevels(coarse, fine, _at(0)), 0.0)
+    assert int(moved.placement.offset) == 20 and bool(moved.placement.active)
+    for q in ("rho", "mom", "ener"):
+        np.testing.assert_allclose(np.asarray(getattr(moved.fine, q)), np.asarray(getattr(fine, q)), rtol=1e-12)
+
+
+def test_the_window_goes_where_the_marked_cells_are():
+    """The offset covers the most marked cells and centres a feature narrower than the window; nothing marked
+    leaves it inactive."""
+    problem = _sod(100)
+    ad = _window(problem, 2, 20, 0.1, buffer=0)
+    state = problem.initial  # one jump, at x = 0.5 (cells 49 and 50 marked)
+    assert np.flatnonzero(np.asarray(indicator(problem.params, state)) > 0.1).tolist() == [49, 50]
+    offset, active = ad.placement_for(problem.params, state)
+    assert bool(active) and int(offset) == 40  # cells 40 .. 59: the jump in the middle
+    offset, active = ad.placement_for(problem.params, _uniform(problem.params, ad.coarse.geometry))
+    assert not bool(active)
+
+
+def test_nothing_marked_is_the_coarse_run():
+    """An indicator that marks nothing (threshold 2 > every scaled jump): the window stays inactive and the run
+    is the one-level coarse run, to round-off."""
+    cfg = ["refinement.ratio=4", "refinement.window=0.3", "refinement.threshold=2.0"]
+    adaptive = run(load_config("sod", ["grid.n=[100]", *cfg]))
+    coarse = run(load_config("sod", ["grid.n=[100]"]))
+    assert adaptive.failure is None and adaptive.steps == coarse.steps
+    assert not bool(adaptive.state.placement.active)
+    assert not adaptive.placement[1][1].any()
+    np.testing.assert_allclose(np.asarray(adaptive.states[0].rho), np.asarray(coarse.state.rho), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(adaptive.states[0].ener), np.asarray(coarse.state.ener), rtol=1e-12)
+
+
+def test_everything_marked_is_the_uniform_fine_run():
+    """A window over the whole axis with every cell marked: the fine level is the uniform fine run (dt / ratio),
+    the composite solution is all fine, to round-off."""
+    problem = _sod(50)
+    ad = _window(problem, 2, 50, -1.0)
+    levels = ad.initial(lambda g: problem.scene.initial(g, problem.params), problem.params)
+    carry, _ = simulate(ad, problem.params, levels, TimeControl(t_end=0.1, dt=0.004))
+    fine = _sod(100)
+    ref, _ = simulate(fine.solver, fine.params, fine.initial, TimeControl(t_end=0.1, dt=0.002))
+    assert bool(carry.status.ok) and bool(ref.status.ok)
+    _, owned = ad.placed(carry.state)
+    assert owned[1].all() and not owned[0].any()
+    for q in ("rho", "mom", "ener"):
+        np.testing.assert_allclose(
+            np.asarray(getattr(carry.state.fine, q)), np.asarray(getattr(ref.state, q)), rtol=1e-12, atol=1e-14
+        )
+
+
+def _zone1_jacobian_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement) -> float:
+    """Largest |d(fine zone 1 after one sub-step) / d(ghost data)| of the window at `placement`, both sides
+    facing the coarse level, at a state with strong contrasts (tests/test_hierarchy.py's)."""
+    from test_hierarchy import _params, _random_state
+
+    params = _params()
+    solver0 = ad.placed_solver(placement)
+    fine = _random_state(params, solver0.geometry, 3)
+    ghosts = ad.prolongate(params, _random_state(params, ad.coarse.geometry, 4), 0.0, placement.offset)
+    zone1 = ~np.asarray(ad.zone2(placement))
+    dt = 0.4 * solver0.geometry.spacing[0]
+
+    def zone1_after(data: GridFields):
+        fill = CoarseFill(data, data, jnp.zeros(()), jnp.ones(()))
+        edges = tuple(WindowEdge(b, fill, jnp.asarray(False)) for b in ad.domain_edges)
+        new = ad.placed_solver(placement, edges).step(params, fine, 0.0, dt)[0]
+        return jnp.stack([new.rho, new.mom[0], new.ener])[:, zone1]
+
+    jac = jax.jacfwd(zone1_after)(ghosts)
+    return max(float(np.max(np.abs(np.asarray(j)))) for j in (jac.rho, jac.mom, jac.ener))
+
+
+@pytest.mark.parametrize("limiter, width", [("none", 10), ("positive", 12)])
+def test_window_zone2_is_the_dependence_on_both_sides_ghosts(limiter, width):
+    """The window's zone 2 is the static block's (10 fine cells for RK2 + M'4, 12 with the positive remesher,
+    whose repair is split at the ghosts' front of both sides): fine zone 1 after a sub-step does not depend on
+    the ghosts of either side; at 6 cells it does."""
+    problem = _sod(96, f'numerics.limiter="{limiter}"')
+    ad = _window(problem, 2, 48, 0.1)
+    placement = _at(24)
+    assert ad.zone2_width == width
+    assert _zone1_jacobian_on_ghosts(ad, placement) == 0.0
+    assert _zone1_jacobian_on_ghosts(dataclasses.replace(ad, zone2_width=6), placement) > 1e-13
+
+
+def test_window_repair_groups_are_the_static_blocks():
+    """At a placement the window's traced repair groups are those of the static block at the same place."""
+    problem = _sod(96, 'numerics.limiter="positive"')
+    ad = _window(problem, 2, 48, 0.1)
+    static = TwoLevel.build(problem.solver, block_axes(problem.solver.geometry, (0.25, 0.75), 2))
+    np.testing.assert_array_equal(np.asarray(ad.placed_solver(_at(24)).repair_groups()), static.fine.repair_groups())
+
+
+def test_sod_window_follows_the_waves():
+    """Sod with a window of 0.4 (ratio 4 on 100 cells): the window ends over the contact and the shock, the
+    composite L1(rho) is within 10 % of the uniform fine run's (measured 0.003299 against 0.003046; the coarse
+    run alone 0.01022)."""
+    result = run(load_config("sod", ["grid.n=[100]", "refinement.ratio=4", "refinement.window=0.4"]))
+    fine = run(load_config("sod", ["grid.n=[400]"]))
+    assert result.failure is None
+    geos, owned = result.placement
+    x_fine = np.asarray(geos[1].centres(0))[0][owned[1]]
+    contact, shock = 0.6854, 0.8504  # exact positions at t = 0.2
+    assert x_fine.min() < contact and shock < x_fine.max()
+    assert result.errors()["l1_rho"] < 1.1 * fine.errors()["l1_rho"]
+
+
+def test_cartesian2d_band_window_is_the_1d_run_column_by_column():
+    """A planar Sod along x on a 2D grid: the window is a band over all y, and every column is the 1D adaptive
+    run's, to round-off (fixed dt: the 2D CFL limit sums the axes' rates)."""
+    window = ["refinement.ratio=2", "refinement.window=0.4"]
+    two_d = ['grid.geometry="cartesian2d"', "grid.n=[40, 8]", "grid.lo=[0.0, 0.0]", "grid.hi=[1.0, 0.2]"]
+    tc = TimeControl(t_end=0.1, dt=0.005)
+    out = []
+    for grid in (["grid.n=[40]"], two_d):
+        problem = build(load_config("sod", [*grid, *window]))
+        carry, _ = simulate(problem.solver, problem.params, problem.initial, tc)
+        assert bool(carry.status.ok) and bool(carry.state.placement.active)
+        out.append(carry.state)
+    one, two = out
+    assert int(one.placement.offset) == int(two.placement.offset) > 0
+    for a, b in ((one.coarse, two.coarse), (one.fine, two.fine)):
+        a, b = np.asarray(a.rho), np.asarray(b.rho)
+        np.testing.assert_allclose(b, np.broadcast_to(a[:, None], b.shape), rtol=1e-12)
+
+
+def test_a_snapshot_restores_the_placement(tmp_path):
+    """The window's offset and activity come back from a snapshot (its fine cell centres and owned cells)."""
+    cfg = load_config("sod", ["grid.n=[100]", "refinement.ratio=2", "refinement.window=0.4", "time.t_end=0.1"])
+    result = run(cfg)
+    path = tmp_path / "snap.h5"
+    io.write_snapshot(path, result.snapshot())
+    state, t, step = restart_state(result.problem, path)
+    assert int(state.placement.offset) == int(result.state.placement.offset) > 0
+    assert bool(state.placement.active) and step == result.steps
+    np.testing.assert_array_equal(np.asarray(state.fine.rho), np.asarray(result.state.fine.rho))
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["refinement.window=0.4", "refinement.extent=[0.2, 0.6]"], "refinement"),
+        (["refinement.window=0.405"], "refinement.window"),
+        (["refinement.extent=[0.2, 0.6]", "refinement.threshold=0.2"], "refinement.threshold"),
+        (["refinement.window=0.4", "refinement.every=0"], "refinement.every"),
+        (["refinement.window=0.4", "parallel.devices=2"], "parallel.devices"),
+    ],
+)
+def test_window_config_errors_name_the_key(overrides, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        cfg = load_config("sod", ["grid.n=[100]", *overrides])
+        build(cfg)
+
+
+def test_a_polar_window_is_refused_with_the_reason():
+    cfg = load_config("noh_polar", ["grid.n=[50]", "refinement.ratio=2", "refinement.window=0.4"])
+    with pytest.raises(ConfigError, match="refinement.window: a moving fine window needs a Cartesian grid"):
+        build(cfg)
