@@ -16,14 +16,16 @@ holds no repair radius.
 Regridding, every `every` coarse steps, after the restriction (`regrid`):
 
 * the indicator on the coarse level (`indicator`): the scaled jumps |f_j+1 - f_j-1| / (f_j+1 + f_j-1) of density
-  and pressure, the largest over the other axes: dimensionless in [0, 1], about 1 at a shock or contact whatever
-  its strength, of the order of h |f'| / f in smooth flow, so one threshold serves every scene;
+  and of pressure (against the momentum flux p + rho u^2, so that a cold gas' pressure noise does not count), the
+  largest over the other axes: dimensionless in [0, 1], about 1 at a shock or contact whatever its strength, of
+  the order of h |f'| / f in smooth flow, so one threshold serves every scene;
 * the cells above `threshold`, widened by `buffer` coarse cells, are marked;
 * the window takes the offset that covers the most marked cells (the middle of the best offsets, so that a
   feature narrower than the window is centred in it); with none marked the window is inactive and the composite
   solution is the coarse level's until some are;
 * the fine cells that stay inside the window keep their values; the others take the coarse solution interpolated
-  (M'4), which keeps a uniform state uniform.
+  (M'4, blended toward the B-spline's positive weights where M'4 would make rho or rho e non-positive), which
+  keeps a uniform state uniform.
 
 Like the static block, the coupling is not conservative; the window keeps the marked features (shocks) inside,
 so they do not cross its interface.
@@ -41,9 +43,9 @@ from jaxtyping import Array, Bool, Float, Int
 
 from .boundary import AbstractBoundary, GridFields, Periodic, interior, pad, set_slab
 from .errors import InputError
-from .geometry.base import AbstractGeometry, RowWindow
+from .geometry.base import AbstractGeometry, BlockWindow
+from .hierarchy import POSITIVE_TRANSFER_KERNEL as POS
 from .hierarchy import (
-    POSITIVE_TRANSFER_KERNEL,
     TRANSFER_KERNEL,
     AxisBlock,
     CoarseFill,
@@ -112,6 +114,9 @@ class WindowSolver(LevelSolver):
 
     sides_open: Bool[Array, " 2"] | None = None
 
+    def _split_frame(self):
+        return self.sides_open[0], self.sides_open[1], self.geometry.shape[0], 0
+
     def repair_groups(self):
         g = self.ghost
         n = self.geometry.shape
@@ -142,8 +147,10 @@ class AdaptiveTwoLevel(AbstractStepper):
     prolong: tuple[Array | None, ...]
     """Per axis: axis 0 from the window's coarse rows (`coarse.ghost` beyond each side) to its padded fine rows;
     the others as `TwoLevel`'s."""
-    restrict: tuple[Array, ...]
-    restrict_positive: tuple[Array, ...]
+    prolong_positive: tuple[Array | None, ...]
+    """The same with the B-spline's weights (>= 0): the fallback of the cells that regridding fills."""
+    restrict: tuple[Array | None, ...]
+    restrict_positive: tuple[Array | None, ...]
     restricted_rows: Bool[Array, "4 count"]
     """The window's coarse rows that get the fine solution, for each side configuration (2 lo_open + hi_open)."""
     across: Bool[Array, " *other"]
@@ -156,11 +163,6 @@ class AdaptiveTwoLevel(AbstractStepper):
         """Derive the window's fine level, zone 2 and transfer matrices. Raises InputError naming
         `refinement.window` where the geometry or the domain cannot hold a moving window."""
         geo = coarse.geometry
-        if geo.block_is_disc or geo.corrects_volume_defect:
-            raise InputError(
-                f"refinement.window: a moving fine window needs a Cartesian grid, got {geo.name} (its fine level "
-                "would need the volume-defect correction split at the window's sides)"
-            )
         n = geo.shape[0]
         lo_b, hi_b = coarse.boundaries[0]
         if not 0 < count <= n:
@@ -168,8 +170,10 @@ class AdaptiveTwoLevel(AbstractStepper):
         if count < n and (isinstance(lo_b, Periodic) or isinstance(hi_b, Periodic)):
             raise InputError("refinement.window: a moving window needs a non-periodic axis 0")
         coarse = dataclasses.replace(coarse, loop_stages=coarse.remesher.compiles_slowly)
-        whole = tuple(AxisBlock(ratio, 0, k, k) for k in geo.shape)
-        fine_geo = dataclasses.replace(geo.refine(whole), window=RowWindow(count * ratio, jnp.zeros((), jnp.int32)))
+        cells = ((0, n),) if geo.block_is_disc else tuple((0, k) for k in geo.shape)
+        whole = tuple(AxisBlock(*span) for span in geo.block_spans(cells, ratio))
+        window = BlockWindow(count * ratio, jnp.zeros((), jnp.int32))
+        fine_geo = dataclasses.replace(geo.refine(whole), window=window)
         bounds = ((_placeholder(), _placeholder()),) + tuple(coarse.boundaries[1:])
         sides = ((True, True),) + ((False, False),) * (geo.ndim - 1)
         fine = WindowSolver(
@@ -197,17 +201,24 @@ class AdaptiveTwoLevel(AbstractStepper):
                 f"refinement.window: {count} coarse cells leave no cell to restrict inside zone 2 ({w2} fine cells "
                 "on each side): widen the window"
             )
-        prolong, restrict, positive = (
-            [jnp.asarray(p0)],
-            [jnp.asarray(w0)],
-            [jnp.asarray(_transfer(nodes, x_r, POSITIVE_TRANSFER_KERNEL))],
-        )
+        prolong, restrict, positive = [jnp.asarray(p0)], [jnp.asarray(w0)], [jnp.asarray(_transfer(nodes, x_r, POS))]
+        prolong_positive = [jnp.asarray(_transfer(x_f, np.arange(-gc, count + gc, dtype=float), POS))]
         for ax in whole[1:]:
-            prolong.append(jnp.asarray(_transfer(ax.coarse_position(gf), np.arange(-gc, ax.n_coarse + gc))))
+            if ax.ratio == 1:  # an axis not refined (polar theta): fine and coarse padded alike
+                if gf != gc:
+                    raise InputError("refinement.window: an axis not refined needs equal ghost layers on both levels")
+                prolong.append(None)
+                prolong_positive.append(None)
+                restrict.append(None)
+                positive.append(None)
+                continue
+            x_p, c_nodes = ax.coarse_position(gf), np.arange(-gc, ax.n_coarse + gc)
+            prolong.append(jnp.asarray(_transfer(x_p, c_nodes)))
+            prolong_positive.append(jnp.asarray(_transfer(x_p, c_nodes, POS)))
             x = ax.coarse_position(gr)
             k_nodes = np.arange(ax.count, dtype=float)
             restrict.append(jnp.asarray(_transfer(k_nodes, x)))
-            positive.append(jnp.asarray(_transfer(k_nodes, x, POSITIVE_TRANSFER_KERNEL)))
+            positive.append(jnp.asarray(_transfer(k_nodes, x, POS)))
         across = _outer([np.ones(k, bool) for k in geo.shape[1:]]) if geo.ndim > 1 else np.ones((), bool)
         return AdaptiveTwoLevel(
             coarse,
@@ -220,6 +231,7 @@ class AdaptiveTwoLevel(AbstractStepper):
             buffer,
             float(threshold),
             tuple(prolong),
+            tuple(prolong_positive),
             tuple(restrict),
             tuple(positive),
             jnp.asarray(np.stack(rows)),
@@ -261,19 +273,16 @@ class AdaptiveTwoLevel(AbstractStepper):
         shape = self.fine.geometry.shape
         return jnp.broadcast_to(rows.reshape((-1,) + (1,) * (len(shape) - 1)), shape)
 
-    def block_axes(self, offset: int) -> tuple[AxisBlock, ...]:
-        """The window at a concrete offset as a static block."""
-        rest = tuple(AxisBlock(self.ratio, 0, k, k) for k in self.coarse.geometry.shape[1:])
-        return (AxisBlock(self.ratio, int(offset), self.count, self.n),) + rest
-
     def block_geometry(self, offset: int) -> AbstractGeometry:
-        """The fine level's geometry at a concrete offset, unwindowed (outputs, exact solutions, initial states)."""
-        return self.coarse.geometry.refine(self.block_axes(offset))
+        """The fine level's geometry with the window at a concrete offset (outputs, exact solutions, initial
+        states)."""
+        window = BlockWindow(self.count * self.ratio, jnp.asarray(int(offset) * self.ratio, jnp.int32))
+        return dataclasses.replace(self.fine.geometry, window=window)
 
     def placed_solver(self, placement: Placement, boundaries=None) -> WindowSolver:
         """The fine level with its window at the placement (ghosts of axis 0 as `boundaries`, default unchanged)."""
         lo, hi = self.sides_open(placement.offset)
-        window = RowWindow(self.count * self.ratio, (placement.offset * self.ratio).astype(jnp.int32))
+        window = BlockWindow(self.count * self.ratio, (placement.offset * self.ratio).astype(jnp.int32))
         solver = eqx.tree_at(lambda s: (s.geometry.window, s.sides_open), self.fine, (window, jnp.stack([lo, hi])))
         if boundaries is not None:
             solver = eqx.tree_at(lambda s: s.boundaries, solver, (boundaries,) + tuple(self.fine.boundaries[1:]))
@@ -308,11 +317,11 @@ class AdaptiveTwoLevel(AbstractStepper):
         fine = state_of(self.block_geometry(int(offset)))
         return PlacedLevels(coarse, fine, Placement(offset, active, jnp.zeros((), jnp.int32)))
 
-    def restored(self, coarse: State, fine: State, fine_x: np.ndarray, fine_owned: np.ndarray, steps: int):
-        """The placed levels of a snapshot: the offset from the fine level's cell centres along axis 0, active
-        where it owns cells (a restart)."""
+    def restored(self, coarse: State, fine: State, coords: dict, fine_owned: np.ndarray, steps: int):
+        """The placed levels of a snapshot: the offset from the fine level's cell centres along axis 0 (`coords`:
+        its output coordinates, r or x), active where it owns cells (a restart)."""
         lo, hi, n = self.coarse.geometry.logical_axes[0]
-        first = float(np.asarray(fine_x).reshape(fine.rho.shape)[(0,) * fine.rho.ndim])
+        first = float(np.asarray(coords.get("r", coords.get("x"))).reshape(fine.rho.shape)[(0,) * fine.rho.ndim])
         offset = round(((first - lo) * n * self.ratio / (hi - lo) - 0.5) / self.ratio)
         placement = Placement(
             jnp.asarray(offset, jnp.int32), jnp.asarray(bool(np.any(fine_owned))), jnp.asarray(steps, jnp.int32)
@@ -321,15 +330,17 @@ class AdaptiveTwoLevel(AbstractStepper):
 
     # -- the exchange --------------------------------------------------------------------------------------
 
-    def prolongate(self, params: Params, coarse: State, t, offset) -> GridFields:
-        """The coarse solution at time t interpolated (M'4) at the centres of the window's padded fine grid."""
+    def prolongate(self, params: Params, coarse: State, t, offset, positive: bool = False) -> GridFields:
+        """The coarse solution at time t interpolated (M'4; `positive`: the B-spline's weights) at the centres of
+        the window's padded fine grid."""
         fields = self.coarse.padded_fields(params, coarse, t)
         rows = self.count + 2 * self.coarse.ghost
-        keep = tuple(slice(None) for _ in self.prolong)
+        mats = self.prolong_positive if positive else self.prolong
+        keep = tuple(slice(None) for _ in mats)
 
         def p(a, lead):
             a = jax.lax.dynamic_slice_in_dim(a, offset, rows, lead)
-            return _apply(self.prolong, a, lead, keep)
+            return _apply(mats, a, lead, keep)
 
         rho = p(fields.rho, 0)
         return GridFields(rho, p(fields.mom, 1), p(fields.ener, 0), jnp.ones_like(rho))
@@ -423,6 +434,20 @@ class AdaptiveTwoLevel(AbstractStepper):
         last = self.n - self.count - jnp.argmax(best[::-1]).astype(jnp.int32)
         return ((first + last) // 2).astype(jnp.int32), jnp.any(marked)
 
+    def fresh_cells(self, params: Params, coarse: State, t, offset) -> State:
+        """The window's cells from the coarse solution: M'4, blended toward the B-spline's weights where M'4's
+        negative lobes would make rho or rho e non-positive (cold gas next to a shock)."""
+        g = self.fine.ghost
+        d = self.fine.geometry.vector_dim
+
+        def stacked(f: GridFields):
+            return jnp.concatenate([interior(f.rho, g)[None], interior(f.mom, g, 1), interior(f.ener, g)[None]])
+
+        high = stacked(self.prolongate(params, coarse, t, offset))
+        low = stacked(self.prolongate(params, coarse, t, offset, positive=True))
+        out = low + admissible_fraction(low, high - low, d) * (high - low)
+        return State(out[0], out[1 : 1 + d], out[1 + d])
+
     def regrid(self, params: Params, levels: PlacedLevels, t) -> PlacedLevels:
         """The window moved to where the indicator puts it (kept where nothing is marked): the fine cells that
         stay inside keep their values, the others take the coarse solution interpolated."""
@@ -433,12 +458,11 @@ class AdaptiveTwoLevel(AbstractStepper):
         src = jnp.arange(nf, dtype=offset.dtype) + (offset - pl.offset) * self.ratio
         kept = pl.active & (src >= 0) & (src < nf)
         src = jnp.clip(src, 0, nf - 1)
-        fresh = self.prolongate(params, levels.coarse, t, offset)
-        g = self.fine.ghost
+        fresh = self.fresh_cells(params, levels.coarse, t, offset)
 
         def moved(a, new, lead):
             shape = (1,) * lead + (nf,) + (1,) * (a.ndim - lead - 1)
-            return jnp.where(kept.reshape(shape), jnp.take(a, src, axis=lead), interior(new, g, lead))
+            return jnp.where(kept.reshape(shape), jnp.take(a, src, axis=lead), new)
 
         fine = State(
             moved(levels.fine.rho, fresh.rho, 0),
@@ -449,14 +473,24 @@ class AdaptiveTwoLevel(AbstractStepper):
 
 
 def indicator(params: Params, state: State) -> Float[Array, " n"]:
-    """Per coarse cell of axis 0, the largest scaled jump |f_j+1 - f_j-1| / (f_j+1 + f_j-1) of density and
-    pressure over the other axes (the edge cells compared with themselves): in [0, 1]."""
+    """Per coarse cell of axis 0, the largest scaled jump over the other axes, in [0, 1]: of density,
+    |rho_j+1 - rho_j-1| / (rho_j+1 + rho_j-1), and of pressure against the momentum flux,
+    |p_j+1 - p_j-1| / (p_j+1 + p_j-1 + (rho u^2)_j+1 + (rho u^2)_j-1), so that the relative noise of a cold gas'
+    tiny pressure does not count (the edge cells are compared with themselves)."""
+    p = state.pressure(params)
+    flux = p + jnp.sum(state.mom * state.velocity(), axis=0)
     out = None
-    for f in (state.rho, state.pressure(params)):
-        padded = jnp.concatenate([f[:1], f, f[-1:]], axis=0)
-        up, down = padded[2:], padded[:-2]
-        den = up + down
+    for f, scale in ((state.rho, state.rho), (p, flux)):
+        up, down = _neighbours(f)
+        s_up, s_down = _neighbours(scale)
+        den = s_up + s_down
         jump = jnp.where(den > 0.0, jnp.abs(up - down) / jnp.where(den > 0.0, den, 1.0), 0.0)
         jump = jnp.max(jump.reshape(jump.shape[0], -1), axis=1)
         out = jump if out is None else jnp.maximum(out, jump)
     return out
+
+
+def _neighbours(f: Array) -> tuple[Array, Array]:
+    """f at j + 1 and j - 1 along axis 0, the edge cells repeated."""
+    padded = jnp.concatenate([f[:1], f, f[-1:]], axis=0)
+    return padded[2:], padded[:-2]

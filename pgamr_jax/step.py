@@ -157,6 +157,32 @@ class LevelSolver(AbstractStepper):
             masks.append(clear)
         return window_rows(self.geometry.window, np.stack(masks), g, axis=1)
 
+    def _defect_fronts(self) -> list[int]:
+        """Per tableau row, how deep (cells from an open side) the ghosts' influence reaches in the remeshed grid:
+        the particles' front (`_repair_fronts`) plus what the remesh reads (reach and limiter)."""
+        _, remesh_reach = self._rate_radii()
+        return [front + remesh_reach for front in self._repair_fronts()]
+
+    def _split_frame(self):
+        """(lo open, hi open, rows, offset) of axis 0 in the frame of the block's sides: the whole grid's rows and
+        the slab's offset in them (a decomposed level); `adaptive.WindowSolver` gives its window's, traced."""
+        (lo, hi), n = self.open_sides[0], dataclasses.replace(self.geometry, window=None).shape[0]
+        return lo, hi, n, 0 if self.geometry.window is None else self.geometry.window.offset
+
+    def defect_split(self, row):
+        """Where the volume-defect correction's radial sum is split for the remesh of tableau row `row`
+        (`remeshing/volume_defect.py`): the face of axis 0 through which no defect moves (the ghosts' front of an
+        open lo side; None: the first face), and the face at the ghosts' front of an open hi side (None: none),
+        whose flux takes its content from the row below. Then the rows out of the ghosts' reach neither receive
+        nor lend anything that depends on them. (None, None) without open sides."""
+        if not self.open_sides or row is None:
+            return None, None
+        lo, hi, n, offset = self._split_frame()
+        front = jnp.asarray(self._defect_fronts())[row]
+        zero = None if lo is False else jnp.where(lo, jnp.minimum(front, n), 0) - offset
+        inner = None if hi is False else jnp.where(hi, jnp.maximum(n - front, 0) - offset, -1)
+        return zero, inner
+
     # -- the stepper's description of its one level ----------------------------------------------------------
 
     @property
@@ -182,8 +208,11 @@ class LevelSolver(AbstractStepper):
         fields = GridFields(pad(state.rho, g), pad(state.mom, g, 1), pad(state.ener, g), pad(state.rho, g) * 0 + 1)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def remesh_particles(self, mass, parts: Particles, with_volume: bool = True) -> tuple[Array, Array | None, Array]:
-        """Remesh particles (m, m u, m E, and V if asked) onto the padded grid: (stacked extensive sums, V, lam)."""
+    def remesh_particles(
+        self, mass, parts: Particles, with_volume: bool = True, row=None
+    ) -> tuple[Array, Array | None, Array]:
+        """Remesh particles (m, m u, m E, and V if asked) onto the padded grid: (stacked extensive sums, V, lam).
+        `row` is the tableau row that gave the particles (static or traced; `defect_split`)."""
         g = self.ghost
         geo = self.geometry
         lam = geo.logical_displacement(parts.delta, g)
@@ -203,7 +232,8 @@ class LevelSolver(AbstractStepper):
         # computed apart: the correction reads the remeshed fields at several offsets, and XLA would fuse the
         # remesh's stencil sums into each of those reads
         conserved, extra = computed_apart(remeshed, lam, stacked, extra)
-        conserved = volume_defect.corrected(conserved, extra[0], vol, g, geo.preceding_defect)
+        zero_face, inner_face = self.defect_split(row)
+        conserved = volume_defect.corrected(conserved, extra[0], vol, g, geo.preceding_defect, zero_face, inner_face)
         return conserved, extra[0], lam
 
     def stage_fields(self, params: Params, conserved, volume, t) -> GridFields:
@@ -343,7 +373,7 @@ class LevelSolver(AbstractStepper):
 
             def moved(ks):
                 y = self._repaired(mass, y0, _combine_stacked(y0, dt, coef[s], ks), s)
-                conserved, volume, lam = self.remesh_particles(mass, y, with_volume=False)
+                conserved, volume, lam = self.remesh_particles(mass, y, with_volume=False, row=s)
                 return (y, conserved, lam) + ((volume,) if corrects else ())
 
             skip = (y0, blank, lam0) + ((vol,) if corrects else ())
@@ -387,7 +417,7 @@ class LevelSolver(AbstractStepper):
                 y, fields, lam = y0, fields0, None
             else:
                 y = self._repaired(mass, y0, _combine(y0, dt, rows[s], ks), s)
-                conserved, volume, lam = self.remesh_particles(mass, y, with_volume=s < scheme.stages)
+                conserved, volume, lam = self.remesh_particles(mass, y, with_volume=s < scheme.stages, row=s)
                 max_lam, min_jac = self._track(max_lam, min_jac, lam, y, vol)
             if s < scheme.stages:
                 if s > 0:

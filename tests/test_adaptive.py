@@ -140,7 +140,7 @@ def test_window_repair_groups_are_the_static_blocks():
 
 def test_sod_window_follows_the_waves():
     """Sod with a window of 0.4 (ratio 4 on 100 cells): the window ends over the contact and the shock, the
-    composite L1(rho) is within 10 % of the uniform fine run's (measured 0.003299 against 0.003046; the coarse
+    composite L1(rho) is within 10 % of the uniform fine run's (measured 0.003278 against 0.003046; the coarse
     run alone 0.01022)."""
     result = run(load_config("sod", ["grid.n=[100]", "refinement.ratio=4", "refinement.window=0.4"]))
     fine = run(load_config("sod", ["grid.n=[400]"]))
@@ -199,7 +199,58 @@ def test_window_config_errors_name_the_key(overrides, key):
         build(cfg)
 
 
-def test_a_polar_window_is_refused_with_the_reason():
-    cfg = load_config("noh_polar", ["grid.n=[50]", "refinement.ratio=2", "refinement.window=0.4"])
-    with pytest.raises(ConfigError, match="refinement.window: a moving fine window needs a Cartesian grid"):
-        build(cfg)
+def _polar_zone1_gradient_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement) -> float:
+    """Largest |gradient| of a random weighting of fine zone 1 after one sub-step with respect to the ghost data,
+    at a state with strong contrasts: zero exactly when zone 1 does not see the ghosts (one reverse pass instead of
+    a Jacobian, which the polar window's ghost data make too large)."""
+    from test_hierarchy import _params, _random_state
+
+    params = _params()
+    solver0 = ad.placed_solver(placement)
+    fine = _random_state(params, solver0.geometry, 3)
+    ghosts = ad.prolongate(params, _random_state(params, ad.coarse.geometry, 4), 0.0, placement.offset)
+    zone1 = ~np.asarray(ad.zone2(placement))
+    weights = jnp.asarray(np.random.default_rng(5).random((4, int(zone1.sum()))))
+    dt = 0.2 * solver0.geometry.dr
+
+    def weighted(data: GridFields):
+        fill = CoarseFill(data, data, jnp.zeros(()), jnp.ones(()))
+        edges = tuple(WindowEdge(b, fill, jnp.asarray(False)) for b in ad.domain_edges)
+        new = ad.placed_solver(placement, edges).step(params, fine, 0.0, dt)[0]
+        return jnp.sum(weights * jnp.concatenate([new.rho[None], new.mom, new.ener[None]])[:, zone1])
+
+    grad = jax.jit(jax.grad(weighted))(ghosts)
+    return max(float(np.max(np.abs(np.asarray(g)))) for g in (grad.rho, grad.mom, grad.ener))
+
+
+def test_polar_window_zone1_does_not_see_the_ghosts(monkeypatch):
+    """A polar window away from the origin (both sides facing the coarse level): fine zone 1 after a sub-step does
+    not depend on the ghosts. The volume-defect correction's radial sum is split at the lo side's front and takes
+    the row below's content at the hi side's (`LevelSolver.defect_split`): without the split the lo ghosts reach
+    zone 1 through the sum, and a zone 2 of 6 cells leaks too. (Plain M'4: the split repair of the positive
+    remesher is shown on the Cartesian window above, and it compiles several times slower.)"""
+    problem = build(load_config("noh_polar", ["grid.n=[48]", "grid.n_theta=8", 'numerics.limiter="none"']))
+    ad = AdaptiveTwoLevel.build(problem.solver, 2, 24, 0.1)
+    placement = _at(12)
+    assert ad.zone2_width == 10
+    assert _polar_zone1_gradient_on_ghosts(ad, placement) == 0.0
+    assert _polar_zone1_gradient_on_ghosts(dataclasses.replace(ad, zone2_width=6), placement) > 1e-12
+    monkeypatch.setattr(type(ad.fine), "defect_split", lambda self, row: (None, None))
+    assert _polar_zone1_gradient_on_ghosts(ad, placement) > 1e-12
+
+
+def test_the_paper_run_adaptive():
+    """`noh_paper_adaptive` (cold gas, coarse 1/50, a window 0.3 wide at ratio 8) to t = 0.6: the window ends
+    over the shock; relative L1 at most 0.0034 (measured 0.003095, the uniform 1/400 grid 0.003107), the plateau
+    within 1 % of 16 (15.93), the wall minimum at least 15.3 (15.33) and the shock within 0.002 of t / 3 (0.1994).
+    Mutation: a window of 0.2 gives 0.00408 and a wall of 15.19."""
+    result = run(load_config("noh_paper_adaptive"))
+    assert result.failure is None
+    errors = result.errors()
+    geos, owned = result.placement
+    r = np.hypot(*np.asarray(geos[1].centres(0)))[owned[1]]
+    assert r.min() < errors["shock_radius"] < r.max()
+    assert errors["rel_l1_rho"] <= 0.0034
+    assert abs(errors["plateau"] / 16.0 - 1.0) <= 0.01
+    assert errors["wall_min"] >= 15.3
+    assert abs(errors["shock_radius"] - 0.2) <= 0.002

@@ -346,9 +346,9 @@ class RefinementConfig:
 
     ``extent``: on cartesian grids lo, hi per axis (edges on coarse cell faces); on polar2d and radial1d the block
     radius R_f (the fine level is r < R_f, on polar2d the whole circle, refined in r only).
-    ``window``: the width along axis 0 (x) of a fine window over the whole of the other axes, on coarse cell faces,
-    moved every ``every`` coarse steps to cover the most cells whose scaled density or pressure jump exceeds
-    ``threshold``, widened by ``buffer`` coarse cells (Cartesian grids)."""
+    ``window``: the width along axis 0 (x, or r) of a fine window over the whole of the other axes, on coarse cell
+    faces, moved every ``every`` coarse steps to cover the most cells whose scaled density or pressure jump exceeds
+    ``threshold``, widened by ``buffer`` coarse cells."""
 
     ratio: int = 2
     """refinement ratio in space and time, >= 2"""

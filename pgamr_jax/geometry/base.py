@@ -46,6 +46,22 @@ class RowWindow(eqx.Module):
         return jnp.sum(jnp.where(before, totals, 0.0))
 
 
+class BlockWindow(RowWindow):
+    """The rows of a fine window that moves over the whole fine grid (`adaptive.py`): one device holds it all, and
+    the volume-defect correction's radial sum starts inside it (`LevelSolver.defect_split`), not at r = 0."""
+
+    def preceding_sum(self, total: Array) -> Array:
+        return jnp.zeros_like(total)
+
+
+def node_rows(window: RowWindow | None, nodes: np.ndarray) -> np.ndarray:
+    """The window's rows of a whole grid's output nodes (its count + 1 corners along axis 0; a concrete offset)."""
+    if window is None:
+        return nodes
+    start = int(window.offset)
+    return nodes[start : start + window.count + 1]
+
+
 class AbstractGeometry(eqx.Module):
     """A logically uniform grid of `shape` cells, padded with `ghost` layers on every side for computing."""
 
@@ -77,9 +93,9 @@ class AbstractGeometry(eqx.Module):
 
     @abc.abstractmethod
     def output_nodes(self) -> np.ndarray:
-        """Physical Cartesian coordinates of the whole grid's cell corners, shape `node_shape + (d,)` (numpy,
-        trailing axis = component): the mesh on which viewers (ParaView, VisIt through `xdmf.py`) show the cell
-        data. A 1D grid gives its n + 1 nodes along a line."""
+        """Physical Cartesian coordinates of the grid's cell corners (a window's rows of them), shape
+        `node_shape + (d,)` (numpy, trailing axis = component): the mesh on which viewers (ParaView, VisIt through
+        `xdmf.py`) show the cell data. A 1D grid gives its n + 1 nodes along a line."""
 
     @abc.abstractmethod
     def output_coords(self) -> dict[str, np.ndarray]:

@@ -8,7 +8,7 @@ from jaxtyping import Array, Float
 
 from .. import operators
 from ..errors import InputError
-from .base import AbstractGeometry, RowWindow, _masked, rows
+from .base import AbstractGeometry, RowWindow, _masked, node_rows, rows
 from .registry import GeometrySpec, GridKey
 
 
@@ -54,7 +54,7 @@ class Cartesian(AbstractGeometry):
     def output_nodes(self) -> np.ndarray:
         """The corners lo + i dx (i = 0 .. n per axis) of the whole box."""
         axes = [np.linspace(l, h, n + 1) for l, h, n in zip(self.lo, self.hi, self.n, strict=True)]
-        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        return node_rows(self.window, np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1))
 
     def output_coords(self) -> dict[str, np.ndarray]:
         x = np.asarray(self.centres(0))

@@ -25,7 +25,7 @@ from .. import operators
 from ..boundary import set_slab
 from ..errors import InputError
 from ..operators import component_sum
-from .base import AbstractGeometry, RowWindow, _masked, rows
+from .base import AbstractGeometry, RowWindow, _masked, node_rows, rows
 from .registry import GeometrySpec, GridKey
 
 
@@ -90,13 +90,13 @@ class Polar(AbstractGeometry):
         return jnp.asarray(rows(self.window, np.stack([r * np.cos(th), r * np.sin(th)]), ghost, 1))
 
     def output_nodes(self) -> np.ndarray:
-        """The corners at r = i dr, theta = j dtheta (i = 0 .. n_r, j = 0 .. n_theta) of the whole disc, shape
-        (n_r + 1, n_theta + 1, 2). The last column repeats the first (theta = 2 pi is theta = 0, bit for bit), so
-        the seam is closed and a viewer shows a full disc; the first row is the origin (the first ring's cells are
-        triangles)."""
+        """The corners at r = i dr, theta = j dtheta (i = 0 .. n_r, j = 0 .. n_theta) of the whole disc (a window's
+        rows of them), shape (n_r + 1, n_theta + 1, 2). The last column repeats the first (theta = 2 pi is theta =
+        0, bit for bit), so the seam is closed and a viewer shows a full disc; the first row is the origin (the
+        first ring's cells are triangles)."""
         r = np.arange(self.n_r + 1)[:, None] * self.dr
         theta = (np.arange(self.n_theta + 1) % self.n_theta)[None, :] * self.dtheta
-        return np.stack([r * np.cos(theta), r * np.sin(theta)], axis=-1)
+        return node_rows(self.window, np.stack([r * np.cos(theta), r * np.sin(theta)], axis=-1))
 
     def output_coords(self) -> dict[str, np.ndarray]:
         x = np.asarray(self.centres(0))

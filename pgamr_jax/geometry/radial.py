@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import operators
 from ..errors import InputError
-from .base import AbstractGeometry, RowWindow, _masked, rows
+from .base import AbstractGeometry, RowWindow, _masked, node_rows, rows
 from .registry import GeometrySpec, GridKey
 
 _OMEGA = {1: 1.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
@@ -65,7 +65,7 @@ class Radial(AbstractGeometry):
 
     def output_nodes(self) -> np.ndarray:
         """The cell faces r = i dr (i = 0 .. n) along a line, shape (n + 1, 1)."""
-        return (np.arange(self.n + 1) * self.dr)[:, None]
+        return node_rows(self.window, (np.arange(self.n + 1) * self.dr)[:, None])
 
     def output_coords(self) -> dict[str, np.ndarray]:
         return {"r": np.asarray(self.centres(0))[0]}

@@ -45,6 +45,8 @@ def corrected(
     volumes: Float[Array, " *padded"],
     ghost: int,
     preceding=None,
+    zero_face=None,
+    inner_face=None,
 ) -> Float[Array, " q *padded"]:
     """The stacked remeshed extensive fields with the volume defect moved conservatively (see the module).
 
@@ -52,6 +54,11 @@ def corrected(
     `preceding` says otherwise), an optional axis 1 is a whole periodic circle (its interior columns).
     `preceding(total)` returns the defect of the rows before this slab from this slab's total (sharded grids),
     or None (the grid starts at the origin).
+    `zero_face` (an interior face index of axis 0, face k below row k; traced or static) moves the face through
+    which no defect passes from the first to that one: the rows below it send their defect down and out, the rows
+    above send it up, and neither side's fluxes depend on the other's defects. At `inner_face` (-1: none) the flux
+    takes its content from the row below, whatever its sign. A fine level splits the sum so at the fronts of its
+    open sides' ghosts (`LevelSolver.defect_split`).
     The ghost nodes are returned as they came (the boundary conditions refill them)."""
     g = ghost
     n_r = conserved.shape[1] - 2 * g
@@ -65,7 +72,13 @@ def corrected(
     ring = jnp.sum(d, axis=1) if angular else d
     before = None if preceding is None else preceding(jnp.sum(ring))
     start = jnp.zeros((1,), d.dtype) if before is None else jnp.reshape(before, (1,)).astype(d.dtype)
-    faces = jnp.concatenate([start, start + jnp.cumsum(ring)])  # faces -1/2 .. n_r - 1/2 of the rows
+    if zero_face is None:
+        faces = jnp.concatenate([start, start + jnp.cumsum(ring)])  # faces -1/2 .. n_r - 1/2 of the rows
+    else:  # sums of the rows on each side alone (not a difference of two prefix sums): no round-off crosses it
+        above = jnp.arange(n_r) >= zero_face
+        up = jnp.cumsum(jnp.where(above, ring, 0.0))
+        down = jnp.cumsum(jnp.where(above, 0.0, ring)[::-1])[::-1]
+        faces = jnp.concatenate([jnp.zeros((1,), d.dtype), up]) - jnp.concatenate([down, jnp.zeros((1,), d.dtype)])
     if angular:
         n_t = d.shape[1]
         faces = jnp.broadcast_to(faces[:, None] / n_t, (n_r + 1, n_t))
@@ -73,6 +86,9 @@ def corrected(
         along = jnp.cumsum(residual, axis=1)
         along = along - jnp.mean(along, axis=1, keepdims=True)  # face j + 1/2 at j; periodic, of zero mean
     radial = _upwind(faces[None], q[:, :-1], q[:, 1:])
+    if inner_face is not None:
+        at = (jnp.arange(n_r + 1) == inner_face).reshape((1, -1) + (1,) * (faces.ndim - 1))
+        radial = jnp.where(at, faces[None] * q[:, :-1], radial)
     change = radial[:, 1:] - radial[:, :-1]
     if angular:
         q_in = q[inner]

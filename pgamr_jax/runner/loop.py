@@ -46,7 +46,7 @@ def restart_state(problem: Problem, path: str | os.PathLike) -> tuple[State | Le
         states.append(State(*(jnp.asarray(c[q], dtype) for q in ("rho", "mom", "ener"))))
     if isinstance(problem.solver, AdaptiveTwoLevel):
         fine = snap.levels[1]
-        state = problem.solver.restored(*states, fine.coords["x"], fine.owned, int(snap.step))
+        state = problem.solver.restored(*states, fine.coords, fine.owned, int(snap.step))
     else:
         state = states[0] if len(states) == 1 else Levels(*states)
     return state, float(snap.time), int(snap.step)

@@ -1,7 +1,9 @@
 """The adaptive window against the uniform grids and the static block: error and steady time on Sod, in 1D and as
-a planar problem on a 2D band, and the indicator's threshold and width.
+a planar problem on a 2D band, with the indicator's threshold and width; and on the paper's polar Noh run.
 
-    python -m pgamr_jax.bench.studies.adaptive_window   ->   benchmarks/results/adaptive_window-<date>.json
+    python -m pgamr_jax.bench.studies.adaptive_window [--grids 1d 2d_band]   ->   adaptive_window-<date>.json
+    python -m pgamr_jax.bench.studies.adaptive_window --noh --grids          ->   adaptive_window_noh-<date>.json
+(in benchmarks/results/)
 
 Per run: L1(rho) against the exact solution over the composite solution, steady and compile time, steps, and for
 the window its final offset and the fraction of the domain it covers. "every = 1000" regrids once in the run
@@ -19,6 +21,8 @@ import platform
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, run  # noqa: E402
 from pgamr_jax.bench.studies import RESULTS  # noqa: E402
@@ -59,6 +63,32 @@ def runs(grid: str, n: int, ratio: int) -> list[tuple[str, list[str]]]:
     ]
 
 
+NOH_RUNS = [
+    ("noh_polar", "uniform 1/400", []),
+    ("noh_paper_cold", "static block R_f = 0.4", []),
+    ("noh_paper_cold", "window 0.2", ["refinement.extent=[]", "refinement.window=0.2"]),
+    ("noh_paper_cold", "window 0.3", ["refinement.extent=[]", "refinement.window=0.3"]),
+    ("noh_paper", "static block R_f = 0.4", []),
+    ("noh_paper", "window 0.2", ["refinement.extent=[]", "refinement.window=0.2"]),
+    ("noh_paper", "window 0.3", ["refinement.extent=[]", "refinement.window=0.3"]),
+]
+"""The paper's Noh run (coarse 1/50, ratio 8, polar) with its static block and with windows, and the uniform run
+on the fine grid (noh_polar: cold gas, dr = 1/400)."""
+
+
+def measure_noh(preset: str, label: str, overrides: list[str]) -> dict:
+    cfg = load_config(preset, overrides)
+    result = run(cfg)
+    row = {"grid": "polar2d", "preset": preset, "run": label, "failure": result.failure, "steps": result.steps}
+    row |= {"wall_s": result.timings.wall_s, "compile_s": result.timings.compile_s}
+    row |= {k: float(v) for k, v in result.errors().items()}
+    if cfg.refinement is not None and cfg.refinement.window is not None:
+        geos, owned = result.placement
+        r = np.hypot(*np.asarray(geos[1].centres(0)))[owned[1]]
+        row |= {"fine_owns_r": [float(r.min()), float(r.max())], "fine_fraction": cfg.refinement.window}
+    return row
+
+
 def measure(grid: str, label: str, overrides: list[str]) -> dict:
     cfg = load_config("sod", overrides)
     result = run(cfg)
@@ -78,13 +108,25 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=100, help="coarse cells along x")
     parser.add_argument("--ratio", type=int, default=4)
     parser.add_argument("--grids", nargs="*", default=["1d", "2d_band"])
+    parser.add_argument("--noh", action="store_true", help="the paper's polar Noh runs too")
     args = parser.parse_args()
     rows = []
+    if args.noh:
+        for preset, label, overrides in NOH_RUNS:
+            rows.append(measure_noh(preset, label, overrides))
+            print(json.dumps(rows[-1]), flush=True)
+        save(rows, "adaptive_window_noh")
+        rows = []
     for grid in args.grids:
         for label, overrides in runs(grid, args.n, args.ratio):
             rows.append(measure(grid, label, overrides))
             print(json.dumps(rows[-1]), flush=True)
-    out = RESULTS / f"adaptive_window-{datetime.date.today().isoformat()}.json"
+    if rows:
+        save(rows, "adaptive_window")
+
+
+def save(rows: list[dict], name: str) -> None:
+    out = RESULTS / f"{name}-{datetime.date.today().isoformat()}.json"
     meta = {"machine": platform.platform(), "processor": platform.processor(), "jax": jax.__version__}
     out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
     print(f"wrote {out}")
