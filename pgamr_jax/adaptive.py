@@ -1,17 +1,19 @@
 """Adaptive two levels: a fine window along logical axis 0 that the flow places, moved between coarse steps.
 
-The window is `count` coarse cells of axis 0, refined `ratio` times in space and time (the other axes refined
-whole), at an offset that is data: the state carries it (`Placement`), so the shapes never change and one compiled
-step serves every placement. The fine level's geometry is the whole fine grid's with a `RowWindow` at the offset,
-as a device's slab is (`sharding.py`): its position-dependent constants are the whole grid's rows.
+The window is `count` coarse cells of axis 0 (x, or r), refined `ratio` times in space and time (the other axes
+whole, refined as the static block refines them: polar theta not at all), at an offset that is data: the state
+carries it (`Placement`), so the shapes never change and one compiled step serves every placement. The fine
+level's geometry is the whole fine grid's with a `BlockWindow` at the offset, as a device's slab is
+(`sharding.py`): its position-dependent constants are the whole grid's rows.
 
 The coupling is `hierarchy.TwoLevel`'s: zone 2 (`LevelSolver.step_radius` fine cells) along each side of the
 window that faces the coarse level, overwritten by the coarse solution before every sub-step; ghosts filled from
 the coarse level there and by the domain's condition where the window touches the domain's edge (`WindowEdge`);
 M'4 prolongation and restriction with the positive fallback. The transfer weights depend only on positions
 relative to the window, so one matrix per side configuration serves every offset, applied to a dynamic slice of
-the coarse rows. The fine level's repair is split at the ghosts' front of both sides (`WindowSolver`), so zone 2
-holds no repair radius.
+the coarse rows. The fine level's repair is split at the ghosts' front of both sides (`WindowSolver`), and so is
+the volume-defect correction's radial sum on polar and radial grids (`LevelSolver.defect_split`), so zone 2 holds
+neither's reach.
 
 Regridding, every `every` coarse steps, after the restriction (`regrid`):
 

@@ -254,3 +254,19 @@ def test_the_paper_run_adaptive():
     assert abs(errors["plateau"] / 16.0 - 1.0) <= 0.01
     assert errors["wall_min"] >= 15.3
     assert abs(errors["shock_radius"] - 0.2) <= 0.002
+
+
+def test_radial_window_follows_the_noh_shock():
+    """Cylindrical Noh on radial1d (coarse 1/100, ratio 4, a window 0.2 wide): the window ends over the shock, the
+    relative L1 is within 1.1x of the uniform 1/400 run's (measured 0.00263 against 0.00311: the coarse level at
+    the origin has no wall dip to lose) and the shock within 0.002 of t / 3 (0.1995)."""
+    window = ["grid.n=[100]", "time.dt=0.002", "refinement.ratio=4", "refinement.window=0.2"]
+    result = run(load_config("noh_radial", window))
+    fine = run(load_config("noh_radial"))
+    assert result.failure is None and fine.failure is None
+    errors, reference = result.errors(), fine.errors()
+    geos, owned = result.placement
+    r = np.asarray(geos[1].centres(0))[0][owned[1]]
+    assert r.min() < errors["shock_radius"] < r.max()
+    assert errors["rel_l1_rho"] <= 1.1 * reference["rel_l1_rho"]
+    assert abs(errors["shock_radius"] - 0.2) <= 0.002

@@ -95,9 +95,10 @@ class Noh(AbstractScene):
             jump.speed * result.time,
             rings=False,
         )
-        if finest.ndim == 2:  # symmetry of each level's whole grid
+        if finest.ndim == 2:  # symmetry of each level's whole grid (about x = y: the square ones)
             polar = isinstance(finest, Polar)
-            out["asymmetry"] = max(metrics.asymmetry(np.asarray(s.rho), polar) for s in result.states)
+            rhos = [np.asarray(s.rho) for s in result.states]
+            out["asymmetry"] = max(metrics.asymmetry(r, polar) for r in rhos if polar or r.shape[0] == r.shape[1])
         return out
 
 

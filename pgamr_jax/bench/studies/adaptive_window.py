@@ -3,6 +3,8 @@ a planar problem on a 2D band, with the indicator's threshold and width; and on 
 
     python -m pgamr_jax.bench.studies.adaptive_window [--grids 1d 2d_band]   ->   adaptive_window-<date>.json
     python -m pgamr_jax.bench.studies.adaptive_window --noh --grids          ->   adaptive_window_noh-<date>.json
+    python -m pgamr_jax.bench.studies.adaptive_window --cartesian-noh --grids
+        ->   adaptive_window_noh_cartesian-<date>.json
 (in benchmarks/results/)
 
 Per run: L1(rho) against the exact solution over the composite solution, steady and compile time, steps, and for
@@ -76,16 +78,35 @@ NOH_RUNS = [
 on the fine grid (noh_polar: cold gas, dr = 1/400)."""
 
 
+_COARSE_CARTESIAN = ["grid.n=[100, 100]", "time.dt=0.001"]
+CARTESIAN_NOH_RUNS = [
+    ("noh_cartesian", "uniform 200^2", []),
+    ("noh_cartesian", "uniform 100^2", _COARSE_CARTESIAN),
+    (
+        "noh_cartesian",
+        "static band [0, 0.3] (ratio 2)",
+        [*_COARSE_CARTESIAN, "refinement.ratio=2", "refinement.extent=[0.0, 0.3, 0.0, 1.0]"],
+    ),
+    ("noh_cartesian", "window 0.3 (ratio 2)", [*_COARSE_CARTESIAN, "refinement.ratio=2", "refinement.window=0.3"]),
+    ("noh_cartesian", "window 0.25 (ratio 2)", [*_COARSE_CARTESIAN, "refinement.ratio=2", "refinement.window=0.25"]),
+]
+"""The quarter-domain Cartesian Noh (cold gas) on the uniform 200^2 grid and with a band window over the whole of
+y on a 100^2 coarse grid: the quarter circle of the shock (radius 0.2) lies in x < 0.3."""
+
+
 def measure_noh(preset: str, label: str, overrides: list[str]) -> dict:
     cfg = load_config(preset, overrides)
     result = run(cfg)
-    row = {"grid": "polar2d", "preset": preset, "run": label, "failure": result.failure, "steps": result.steps}
+    row = {"grid": cfg.grid.geometry, "preset": preset, "run": label, "failure": result.failure}
+    row |= {"steps": result.steps}
     row |= {"wall_s": result.timings.wall_s, "compile_s": result.timings.compile_s}
     row |= {k: float(v) for k, v in result.errors().items()}
     if cfg.refinement is not None and cfg.refinement.window is not None:
         geos, owned = result.placement
-        r = np.hypot(*np.asarray(geos[1].centres(0)))[owned[1]]
-        row |= {"fine_owns_r": [float(r.min()), float(r.max())], "fine_fraction": cfg.refinement.window}
+        x = np.asarray(geos[1].centres(0))
+        r = (np.hypot(*x) if cfg.grid.geometry == "polar2d" else x[0])[owned[1]]
+        key = "fine_owns_r" if cfg.grid.geometry == "polar2d" else "fine_owns_x"
+        row |= {key: [float(r.min()), float(r.max())], "fine_fraction": cfg.refinement.window}
     return row
 
 
@@ -109,14 +130,19 @@ def main() -> None:
     parser.add_argument("--ratio", type=int, default=4)
     parser.add_argument("--grids", nargs="*", default=["1d", "2d_band"])
     parser.add_argument("--noh", action="store_true", help="the paper's polar Noh runs too")
+    parser.add_argument("--cartesian-noh", action="store_true", help="the quarter-domain Cartesian Noh runs too")
     args = parser.parse_args()
+    for wanted, runs_of, name in (
+        (args.cartesian_noh, CARTESIAN_NOH_RUNS, "adaptive_window_noh_cartesian"),
+        (args.noh, NOH_RUNS, "adaptive_window_noh"),
+    ):
+        if wanted:
+            rows = []
+            for preset, label, overrides in runs_of:
+                rows.append(measure_noh(preset, label, overrides))
+                print(json.dumps(rows[-1]), flush=True)
+            save(rows, name)
     rows = []
-    if args.noh:
-        for preset, label, overrides in NOH_RUNS:
-            rows.append(measure_noh(preset, label, overrides))
-            print(json.dumps(rows[-1]), flush=True)
-        save(rows, "adaptive_window_noh")
-        rows = []
     for grid in args.grids:
         for label, overrides in runs(grid, args.n, args.ratio):
             rows.append(measure(grid, label, overrides))
