@@ -111,25 +111,14 @@ class WindowEdge(AbstractBoundary):
 
 
 class WindowSolver(LevelSolver):
-    """The fine window's level: its repair split at the front of the ghosts' influence from the sides of axis 0
-    that face the coarse level, which are traced (`sides_open`: lo, hi)."""
+    """The fine window's level: its repair and volume-defect sum split at the front of the ghosts' influence from
+    the sides of axis 0 that face the coarse level, which are traced (`sides_open`: lo, hi), in the window's own
+    frame (`LevelSolver._split_frame`)."""
 
     sides_open: Bool[Array, " 2"] | None = None
 
     def _split_frame(self):
         return self.sides_open[0], self.sides_open[1], self.geometry.shape[0], 0
-
-    def repair_groups(self):
-        g = self.ghost
-        n = self.geometry.shape
-        depth = jnp.arange(-g, n[0] + g).reshape((-1,) + (1,) * (len(n) - 1))
-        lo, hi = self.sides_open[0], self.sides_open[1]
-        padded = tuple(k + 2 * g for k in n)
-        masks = [
-            jnp.broadcast_to((~lo | (depth >= front)) & (~hi | (n[0] - 1 - depth >= front)), padded)
-            for front in self._repair_fronts()
-        ]
-        return jnp.stack(masks)
 
 
 class AdaptiveTwoLevel(AbstractStepper):

@@ -38,7 +38,6 @@ from jaxtyping import Array, Float
 from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
-from .geometry.base import rows as window_rows
 from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
 from .remeshing import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum, volume_defect
 from .rk import ButcherTableau
@@ -137,25 +136,30 @@ class LevelSolver(AbstractStepper):
             for row in _tableau_rows(self.scheme)
         ]
 
-    def repair_groups(self) -> np.ndarray | None:
+    def repair_groups(self) -> Array | None:
         """Per tableau row, the particles (padded grid) out of the open sides' ghosts' reach: the repair takes
         them apart from the others (`remeshing/repair.py`), so neither group's repair reads the other's. None
-        without open sides. Stacked on a leading row axis; a slab's rows of the whole grid's masks."""
+        without open sides. Stacked on a leading row axis. Axis 0 is taken in the frame of the block's sides
+        (`_split_frame`: a slab's rows of the whole grid, or a moving window's own, traced)."""
         if not self.open_sides:
             return None
         g = self.ghost
-        whole = dataclasses.replace(self.geometry, window=None).shape
+        shape = self.geometry.shape
+        lo, hi, n0, offset = self._split_frame()
+        depth0 = (jnp.arange(-g, shape[0] + g) + offset).reshape((-1,) + (1,) * (len(shape) - 1))
         masks = []
         for front in self._repair_fronts():
-            clear = np.ones(tuple(n + 2 * g for n in whole), bool)
-            for axis, ((lo, hi), n) in enumerate(zip(self.open_sides, whole, strict=True)):
-                depth = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(whole))))
-                if lo:
+            clear = np.ones(tuple(n + 2 * g for n in shape), bool)
+            for axis, ((lo_b, hi_b), n) in enumerate(zip(self.open_sides[1:], shape[1:], strict=True), start=1):
+                depth = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(shape))))
+                if lo_b:
                     clear &= depth >= front
-                if hi:
+                if hi_b:
                     clear &= n - 1 - depth >= front
-            masks.append(clear)
-        return window_rows(self.geometry.window, np.stack(masks), g, axis=1)
+            rows = jnp.logical_or(jnp.logical_not(lo), depth0 >= front)
+            rows &= jnp.logical_or(jnp.logical_not(hi), n0 - 1 - depth0 >= front)
+            masks.append(rows & clear)
+        return jnp.stack(masks)
 
     def _defect_fronts(self) -> list[int]:
         """Per tableau row, how deep (cells from an open side) the ghosts' influence reaches in the remeshed grid:

@@ -16,9 +16,7 @@ float64. Not a test: tests/test_adaptive.py asserts the bars.
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import platform
 
 import jax
 
@@ -27,7 +25,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, run  # noqa: E402
-from pgamr_jax.bench.studies import RESULTS  # noqa: E402
+from pgamr_jax.bench.studies import write_rows  # noqa: E402
 
 
 def band_cells(n: int) -> int:
@@ -141,21 +139,14 @@ def main() -> None:
             for preset, label, overrides in runs_of:
                 rows.append(measure_noh(preset, label, overrides))
                 print(json.dumps(rows[-1]), flush=True)
-            save(rows, name)
+            write_rows(name, rows)
     rows = []
     for grid in args.grids:
         for label, overrides in runs(grid, args.n, args.ratio):
             rows.append(measure(grid, label, overrides))
             print(json.dumps(rows[-1]), flush=True)
     if rows:
-        save(rows, "adaptive_window")
-
-
-def save(rows: list[dict], name: str) -> None:
-    out = RESULTS / f"{name}-{datetime.date.today().isoformat()}.json"
-    meta = {"machine": platform.platform(), "processor": platform.processor(), "jax": jax.__version__}
-    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-    print(f"wrote {out}")
+        write_rows("adaptive_window", rows)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,7 @@ steady / compile time (one process, back to back; float64). Not a test: tests/sc
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import platform
 
 import jax
 
@@ -22,7 +20,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, run  # noqa: E402
-from pgamr_jax.bench.studies import RESULTS  # noqa: E402
+from pgamr_jax.bench.studies import write_rows  # noqa: E402
 
 
 def owned_radius(result) -> float:
@@ -51,10 +49,7 @@ def main() -> None:
         for radius in args.radii:
             rows.append(measure(preset, radius))
             print(json.dumps(rows[-1]), flush=True)
-    out = RESULTS / f"block_edge-{datetime.date.today().isoformat()}.json"
-    meta = {"machine": platform.platform(), "processor": platform.processor(), "jax": jax.__version__}
-    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-    print(f"wrote {out}")
+    write_rows("block_edge", rows)
 
 
 if __name__ == "__main__":
