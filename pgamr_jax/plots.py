@@ -186,13 +186,13 @@ def scatter_radial_figure(
     r_exact: np.ndarray | None = None,
     title: str = "",
     level_masks: Sequence[np.ndarray] | None = None,
-    interface_r: float | None = None,
+    interfaces: Sequence[float] = (),
 ) -> Figure:
     """A 2x2 rho/u/p/e figure of a 2D run against radius.
 
     All cells are a light scatter (coloured per level when ``level_masks`` is given), the angle
-    average is a line, the exact solution (on ``r_exact``, default ``r``) a solid line, and
-    ``interface_r`` a vertical dashed line.
+    average is a line, the exact solution (on ``r_exact``, default ``r``) a solid line, and each of
+    ``interfaces`` (the radii where the levels meet: one for a disc block, two for a window) a vertical dashed line.
     """
     rs = np.asarray(r, dtype=float).reshape(-1)
     n = rs.size
@@ -212,8 +212,8 @@ def scatter_radial_figure(
         ra, ya = _radial_average(rs, y)
         ax.plot(ra, ya, "-", color=_AVERAGE_COLOUR, lw=1.2, label="angle average", zorder=2)
         _plot_exact(ax, key, exact, re, zorder=3)  # over the light scatter
-        if interface_r is not None:
-            ax.axvline(float(interface_r), color="0.3", ls="--", lw=1.0, label="interface")
+        for i, edge in enumerate(interfaces):
+            ax.axvline(float(edge), color="0.3", ls="--", lw=1.0, label="interface" if i == 0 else None)
         _finish_panel(ax, label, "r")
     fig.suptitle(title or "radial profiles")
     return fig

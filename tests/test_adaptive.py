@@ -240,11 +240,11 @@ def test_polar_window_zone1_does_not_see_the_ghosts(monkeypatch):
 
 
 def test_the_paper_run_adaptive():
-    """`noh_paper_adaptive` (cold gas, coarse 1/50, a window 0.3 wide at ratio 8) to t = 0.6: the window ends
+    """`noh_paper_cold` (cold gas, coarse 1/50, a window 0.3 wide at ratio 8) to t = 0.6: the window ends
     over the shock; relative L1 at most 0.0034 (measured 0.003095, the uniform 1/400 grid 0.003107), the plateau
     within 1 % of 16 (15.93), the wall minimum at least 15.3 (15.33) and the shock within 0.002 of t / 3 (0.1994).
     Mutation: a window of 0.2 gives 0.00408 and a wall of 15.19."""
-    result = run(load_config("noh_paper_adaptive"))
+    result = run(load_config("noh_paper_cold"))
     assert result.failure is None
     errors = result.errors()
     geos, owned = result.placement

@@ -265,9 +265,13 @@ def test_plot_scatter_radial(tmp_path: Path) -> None:
         r_exact=r_exact,
         title="Noh",
         level_masks=[~inner, inner],
-        interface_r=0.5,
+        interfaces=[0.2, 0.5],
     )
     _assert_png(path, plots.PANEL_FIGSIZE)
+    fig = plots.scatter_radial_figure(r, fields, level_masks=[~inner, inner], interfaces=[0.2, 0.5])
+    for ax in fig.axes:  # a window's two edges on every panel
+        edges = [ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+        assert edges == [0.2, 0.5]
     # Cartesian cells: radii are all distinct, so the average uses histogram bins
     xc = (np.arange(30) + 0.5) / 30
     X, Y = np.meshgrid(xc, xc, indexing="ij")

@@ -20,9 +20,11 @@ CHARTS = {
     "noh_radial": ("noh_radial",),
     "sedov_spherical": ("sedov_spherical",),
     "isentropic_vortex": ("isentropic_vortex",),
+    "noh_polar_two_level": ("noh_polar",),
 }
 """Error-against-time charts: 2D Noh gathers our Cartesian and polar runs (the same problem, exact solution and
-metric on both grids) with the peers' Cartesian runs."""
+metric on both grids) with the peers' Cartesian runs; the polar two-level chart draws the uniform polar grids
+against the static block and the adaptive window."""
 
 ERROR_KEY = {
     "sod": "l1_rho",
@@ -32,6 +34,7 @@ ERROR_KEY = {
     "sedov_spherical": "l1_rho",
     "isentropic_vortex": "l1_rho",
     "noh_2d": "rel_l1_rho",
+    "noh_polar_two_level": "rel_l1_rho",
 }
 """The error on each problem's chart (DESIGN.md section 4: L1 of density; Noh: relative L1 over r < 0.8)."""
 
@@ -49,7 +52,13 @@ FULL_CUTS = (
 
 
 PAPER_BLOCK = "polar two-level ratio 8 (the paper's)"
-"""Configuration label of the paper's two-level run (coarse 1/50, fine 1/400, R_f = 0.4)."""
+"""Configuration label of the paper's two-level run with its static block (coarse 1/50, fine 1/400, R_f = 0.4)."""
+
+ADAPTIVE_CARTESIAN = "rk2 mp4_positive cfl 0.4, adaptive window 0.3 ratio 2"
+"""Configuration label of the quarter-domain Cartesian Noh with an adaptive band 0.3 wide (n: fine cells per axis)."""
+
+PAPER_WINDOW = "polar adaptive window ratio 8 (noh_paper_cold)"
+"""Configuration label of the paper's run with the adaptive window 0.3 wide (coarse 1/50, fine 1/400)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,7 +121,8 @@ def sod(quick: bool) -> list[Case]:
 
 
 def noh_cartesian(quick: bool) -> list[Case]:
-    """Ours at cfl 0.4 and at the preset's dt = 0.1 h (5e-4 at 200^2); the peers at their own CFL numbers."""
+    """Ours at cfl 0.4, at the preset's dt = 0.1 h (5e-4 at 200^2) and with an adaptive window (a band over all of y,
+    0.3 wide in x, ratio 2, labelled by its fine cells per axis); the peers at their own CFL numbers."""
     ns = (50, 100) if quick else (50, 100, 200, 400)
     small = ns[:3]
 
@@ -129,6 +139,11 @@ def noh_cartesian(quick: bool) -> list[Case]:
             Case("noh_cartesian", "pgamr", "rk2 mp4_positive cfl 0.4", n, "noh_cartesian", over, repeats=our_reps(n))
         )
     if not quick:
+        for n in (200, 400):  # coarse n / 2: a window 0.3 wide needs 30 coarse cells for zone 2 and the restriction
+            over = (f"grid.n=[{n // 2}, {n // 2}]", "time.cfl=0.4", "refinement.ratio=2", "refinement.window=0.3")
+            out.append(
+                Case("noh_cartesian", "pgamr", ADAPTIVE_CARTESIAN, n, "noh_cartesian", over, repeats=our_reps(n))
+            )
         for n in small:
             over = (f"grid.n=[{n}, {n}]", f"time.dt={0.1 / n!r}")
             out.append(
@@ -152,10 +167,11 @@ def noh_cartesian(quick: bool) -> list[Case]:
 
 def noh_polar(quick: bool) -> list[Case]:
     """Uniform polar grids (dt = 0.2 dr, as the presets) and two-level runs, cold gas: the paper's (coarse 1/50,
-    ratio 8, R_f = 0.4), and ratio 4 (coarse 1/50 and 1/100: fine 1/200 with R_f = 0.5 and 1/400 with R_f =
-    0.4), which is the two-level curve of the chart; the paper's own run (p0 = 1e-3) is timed too. The paper's block at
-    fine 1/200 (coarse 1/25) is not run: its coarse level's error in the inflow sets its own far above the other
-    runs' (docs/design-decisions.md, "The fine level's repair split at the ghosts' front")."""
+    ratio 8) with its static block R_f = 0.4 and with the adaptive window 0.3 wide (the preset noh_paper_cold), and
+    ratio 4 (coarse 1/50 and 1/100: fine 1/200 with R_f = 0.5 and 1/400 with R_f = 0.4, and both with the window),
+    which are the two-level curves of the chart; the paper's own run (p0 = 1e-3, static block) is timed too. The
+    paper's block at fine 1/200 (coarse 1/25) is not run: its coarse level's error in the inflow sets its own far
+    above the other runs' (docs/design-decisions.md, "The fine level's repair split at the ghosts' front")."""
     ns = (50, 100) if quick else (50, 100, 200, 400)
     out = []
     for n in ns:
@@ -163,9 +179,14 @@ def noh_polar(quick: bool) -> list[Case]:
         out.append(Case("noh_polar", "pgamr", "polar uniform", n, "noh_polar", over, repeats=1 if n <= 200 else 0))
     if not quick:
         for n, r_f in ((200, 0.5), (400, 0.4)):  # the fine 1/200 block is wider: zone 2 is a fixed count of its cells
-            coarse = (f"grid.n=[{n // 4}]", "refinement.ratio=4", f"time.dt={0.8 / n!r}", f"refinement.extent=[{r_f}]")
-            out.append(Case("noh_polar", "pgamr", "polar two-level ratio 4", n, "noh_paper_cold", coarse, repeats=1))
-        out.append(Case("noh_polar", "pgamr", PAPER_BLOCK, 400, "noh_paper_cold", (), repeats=1, timeout_s=900))
+            coarse = (f"grid.n=[{n // 4}]", "refinement.ratio=4", f"time.dt={0.8 / n!r}")
+            block = (*coarse, f"refinement.extent=[{r_f}]")
+            out.append(Case("noh_polar", "pgamr", "polar two-level ratio 4", n, "noh_paper_cold", block, repeats=1))
+            window = (*coarse, "refinement.window=0.3")
+            out.append(Case("noh_polar", "pgamr", "polar adaptive window ratio 4", n, "noh_paper_cold", window, 1))
+        static = ("refinement.extent=[0.4]",)
+        out.append(Case("noh_polar", "pgamr", PAPER_BLOCK, 400, "noh_paper_cold", static, repeats=1, timeout_s=900))
+        out.append(Case("noh_polar", "pgamr", PAPER_WINDOW, 400, "noh_paper_cold", (), repeats=1, timeout_s=900))
         out.append(Case("noh_polar", "pgamr", PAPER_BLOCK + ", p0 = 1e-3 (paper)", 400, "noh_paper", (), repeats=0))
     return out
 

@@ -12,6 +12,11 @@ from .pareto import curves
 
 STYLE = {"pgamr": "-", "pyro": "--", "jf1uids": ":", "astronomix": "-."}
 
+TITLES = {
+    "noh_polar_two_level": "cylindrical Noh, polar: uniform grids, static block, adaptive window (points: fine cells)"
+}
+"""Chart titles other than the default "<chart>: error against time"."""
+
 
 def pareto_chart(records: list[dict], problem: str, path: Path, title: str = "") -> Path | None:
     """Error against steady wall time for every (code, configuration) of one problem."""
@@ -73,7 +78,7 @@ def write_charts(records: list[dict], out_dir: Path, tag: str) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for problem in CHARTS:
-        p = pareto_chart(records, problem, out_dir / f"bench-{problem}-{tag}.png")
+        p = pareto_chart(records, problem, out_dir / f"bench-{problem}-{tag}.png", TITLES.get(problem, ""))
         if p is not None:
             written.append(p)
     p = throughput_chart(records, out_dir / f"bench-throughput-{tag}.png")

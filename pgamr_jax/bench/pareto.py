@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .cases import CHARTS, ERROR_KEY, PAPER_BLOCK
+from .cases import ADAPTIVE_CARTESIAN, CHARTS, ERROR_KEY, PAPER_BLOCK, PAPER_WINDOW
 
 Curve = list[tuple[int, float, float]]
 """(n, steady wall time, error), sorted by n."""
@@ -150,24 +150,38 @@ def summarise(records: list[dict]) -> dict:
     if two is not None:
         paper = polar.get(f"noh_polar/pgamr/{PAPER_BLOCK}, p0 = 1e-3 (paper)/400")
         tl = {"two_level": _brief(two), "paper_p0_1e-3": _brief(paper)}
+        uniform_curve = curves(records, "noh_2d").get(("pgamr", "polar uniform"))
+        window = polar.get(f"noh_polar/pgamr/{PAPER_WINDOW}/400")
+        if window is not None:
+            tl["adaptive_window"] = _brief(window)
+        for key, run in (("two_level", two), ("adaptive_window", window)):
+            if run is None:
+                continue
+            if fine is not None:
+                tl[f"{key}_speedup_steady"] = fine["wall_s"] / run["wall_s"]
+                tl[f"{key}_speedup_including_compile"] = fine["total_first_s"] / run["total_first_s"]
+                tl[f"{key}_rel_l1_over_uniform"] = run["errors"]["rel_l1_rho"] / fine["errors"]["rel_l1_rho"]
+                tl[f"{key}_steady_over_uniform"] = run["wall_s"] / fine["wall_s"]
+            if uniform_curve:  # the uniform polar runs as the "peer": above 1, the two-level run is faster
+                t_uniform = time_at_error(uniform_curve, run["errors"]["rel_l1_rho"])
+                if t_uniform is not None:
+                    tl[f"{key}_uniform_time_at_its_error"] = t_uniform
+                    tl[f"{key}_speedup_at_equal_error"] = t_uniform / run["wall_s"]
         if fine is not None:
             tl["uniform_fine"] = _brief(fine)
-            tl["speedup_steady"] = fine["wall_s"] / two["wall_s"]
-            tl["speedup_including_compile"] = fine["total_first_s"] / two["total_first_s"]
-            tl["rel_l1_two_level_over_uniform"] = two["errors"]["rel_l1_rho"] / fine["errors"]["rel_l1_rho"]
-        cs = curves(records, "noh_2d")
-        uniform_curve = cs.get(("pgamr", "polar uniform"))
+        if window is not None:
+            tl["adaptive_window_compile_over_static"] = window["compile_s"] / two["compile_s"]
         if uniform_curve:
-            # the uniform polar runs as the "peer": above 1, the two-level run is faster at equal error
-            paper_point = [(400, two["wall_s"], two["errors"]["rel_l1_rho"])]
-            t_uniform = time_at_error(uniform_curve, paper_point[0][2])
-            if t_uniform is not None:
-                tl["paper_block_uniform_time_at_its_error"] = t_uniform
-                tl["paper_block_speedup_at_equal_error"] = t_uniform / two["wall_s"]
-            ratio4 = cs.get(("pgamr", "polar two-level ratio 4"))
-            if ratio4 and len(ratio4) >= 2:
-                tl["ratio_4_vs_uniform_at_equal_error"] = compare(ratio4, uniform_curve)
+            ratio_4 = (("ratio_4", "polar two-level ratio 4"), ("window_ratio_4", "polar adaptive window ratio 4"))
+            for key, label in ratio_4:
+                curve = curves(records, "noh_2d").get(("pgamr", label))
+                if curve and len(curve) >= 2:
+                    tl[f"{key}_vs_uniform_at_equal_error"] = compare(curve, uniform_curve)
         out["two_level"] = tl
+    cartesian = curves(records, "noh_cartesian")
+    window, uniform = cartesian.get(("pgamr", ADAPTIVE_CARTESIAN)), cartesian.get(("pgamr", "rk2 mp4_positive cfl 0.4"))
+    if window and uniform:  # above 1, the adaptive window is faster than the uniform grids at equal error
+        out["cartesian_adaptive_window_vs_uniform_at_equal_error"] = compare(window, uniform)
     ours = [r for r in records if r["case"]["code"] == "pgamr" and r.get("status") == "ok"]
     if ours:
         worst = max(ours, key=lambda r: r["compile_s"])

@@ -205,7 +205,12 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-_EXCLUSIVE = {("time", "dt"): "cfl", ("time", "cfl"): "dt"}
+_EXCLUSIVE = {
+    ("time", "dt"): "cfl",
+    ("time", "cfl"): "dt",
+    ("refinement", "extent"): "window",
+    ("refinement", "window"): "extent",
+}
 """Keys of which a config holds one: overriding one removes the other, unless both are overridden."""
 
 
@@ -222,8 +227,16 @@ def _apply_override(raw: dict[str, Any], spec: str) -> None:
             raise ConfigError(f"--set '{clean(spec)}': '{clean(prefix)}' is not a table")
     table[parts[-1]] = _parse_value(value)
     partner = _EXCLUSIVE.get(tuple(parts))
-    if partner is not None:  # --set time.dt=... switches a cfl-run to fixed dt (and vice versa)
+    if partner is not None:  # --set time.dt=... switches a cfl-run to fixed dt; refinement.extent=... to a static block
         table.pop(partner, None)
+
+
+def _check_exclusive(overrides: Sequence[str]) -> None:
+    """Refuse overrides that set both keys of an exclusive pair (each would remove the other)."""
+    keys = {tuple(p.strip() for p in o.partition("=")[0].split(".")) for o in overrides}
+    for key, partner in _EXCLUSIVE.items():
+        if key < (key[0], partner) and key in keys and (key[0], partner) in keys:
+            raise ConfigError(f"{key[0]}: give exactly one of '{key[1]}' and '{partner}' (both were set with --set)")
 
 
 def load_config(
@@ -243,9 +256,7 @@ def load_config(
     raw = _read_toml(path)
     for spec in overrides:
         _apply_override(raw, spec)
-    both = {k for k in ("dt", "cfl") if any(o.partition("=")[0].strip() == f"time.{k}" for o in overrides)}
-    if len(both) == 2:
-        raise ConfigError("time: give exactly one of 'cfl' and 'dt' (both were set with --set)")
+    _check_exclusive(overrides)
     return config_from_dict(raw, source=os.fspath(name))
 
 
@@ -271,4 +282,5 @@ def load_config_text(text: str, overrides: Sequence[str] = (), source: str = "<t
         raise ConfigError(f"{source}: TOML syntax error {clean(' '.join(str(exc).split()))}") from None
     for spec in overrides:
         _apply_override(raw, spec)
+    _check_exclusive(overrides)
     return config_from_dict(raw, source=source)

@@ -348,7 +348,9 @@ class RefinementConfig:
     radius R_f (the fine level is r < R_f, on polar2d the whole circle, refined in r only).
     ``window``: the width along axis 0 (x, or r) of a fine window over the whole of the other axes, on coarse cell
     faces, moved every ``every`` coarse steps to cover the most cells whose scaled density or pressure jump exceeds
-    ``threshold``, widened by ``buffer`` coarse cells."""
+    ``threshold``, widened by ``buffer`` coarse cells.
+    A ``--set`` of ``extent`` removes the config's ``window`` and the other way round (as ``time.dt`` and
+    ``time.cfl``), so an adaptive preset takes a static block from the command line."""
 
     ratio: int = 2
     """refinement ratio in space and time, >= 2"""

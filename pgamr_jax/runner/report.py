@@ -123,14 +123,14 @@ def figures(result: Result) -> dict[str, Figure]:
         fields = {"rho": composite(lambda k, d: d.rho), "u": composite(lambda k, d: radial(d, d.u))}
         fields["p"] = composite(lambda k, d: d.p)
         fields["e"] = composite(lambda k, d: d.e)
-        edges = _interfaces(r, masks) if geo.block_is_disc else []  # a disc block: one interface radius
+        edges = _interfaces(r, masks) if geo.block_is_disc else []  # a disc block or a window: radii
         written["profiles.png"] = plots.scatter_radial_figure(
             r,
             fields,
             exact=exact_fields(lambda d, u: radial(d, np.moveaxis(u, 0, -1))),
             title=title,
             level_masks=masks,
-            interface_r=edges[0] if edges else None,
+            interfaces=edges,
         )
     for k, d in enumerate(data):
         lv_geo = geometries[k]

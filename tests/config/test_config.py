@@ -235,6 +235,19 @@ def test_override_creates_tables_and_dt() -> None:
     assert cfg.output.every == 0.01
 
 
+def test_a_block_override_switches_an_adaptive_preset_to_the_static_block_and_back() -> None:
+    """`extent` and `window` are alternatives: a `--set` of one removes the other from the preset, so that
+    `noh_paper_cold --set 'refinement.extent=[0.22]'` is the static block; setting both is refused."""
+    adaptive = load_config("noh_paper_cold", presets_dir=CONFIGS)
+    assert adaptive.refinement.window == 0.3 and adaptive.refinement.extent == ()
+    static = load_config("noh_paper_cold", ["refinement.extent=[0.22]"], presets_dir=CONFIGS)
+    assert static.refinement.window is None and static.refinement.extent == (0.22,)
+    back = load_config("noh_paper", ["refinement.window=0.3"], presets_dir=CONFIGS)
+    assert back.refinement.window == 0.3 and back.refinement.extent == ()
+    with pytest.raises(ConfigError, match="refinement: give exactly one of 'extent' and 'window'"):
+        load_config("noh_paper", ["refinement.window=0.3", "refinement.extent=[0.4]"], presets_dir=CONFIGS)
+
+
 # ------------------------------------------------------------------------------------------
 # errors
 # ------------------------------------------------------------------------------------------

@@ -65,15 +65,15 @@ def runs(grid: str, n: int, ratio: int) -> list[tuple[str, list[str]]]:
 
 NOH_RUNS = [
     ("noh_polar", "uniform 1/400", []),
-    ("noh_paper_cold", "static block R_f = 0.4", []),
-    ("noh_paper_cold", "window 0.2", ["refinement.extent=[]", "refinement.window=0.2"]),
-    ("noh_paper_cold", "window 0.3", ["refinement.extent=[]", "refinement.window=0.3"]),
+    ("noh_paper_cold", "static block R_f = 0.4", ["refinement.extent=[0.4]"]),
+    ("noh_paper_cold", "window 0.2", ["refinement.window=0.2"]),
+    ("noh_paper_cold", "window 0.3 (the preset)", []),
     ("noh_paper", "static block R_f = 0.4", []),
-    ("noh_paper", "window 0.2", ["refinement.extent=[]", "refinement.window=0.2"]),
-    ("noh_paper", "window 0.3", ["refinement.extent=[]", "refinement.window=0.3"]),
+    ("noh_paper", "window 0.2", ["refinement.window=0.2"]),
+    ("noh_paper", "window 0.3", ["refinement.window=0.3"]),
 ]
-"""The paper's Noh run (coarse 1/50, ratio 8, polar) with its static block and with windows, and the uniform run
-on the fine grid (noh_polar: cold gas, dr = 1/400)."""
+"""The paper's Noh run (coarse 1/50, ratio 8, polar) with its static block and with windows (noh_paper_cold has the
+window 0.3, noh_paper the block), and the uniform run on the fine grid (noh_polar: cold gas, dr = 1/400)."""
 
 
 _COARSE_CARTESIAN = ["grid.n=[100, 100]", "time.dt=0.001"]

@@ -41,7 +41,7 @@ def noh(quick: bool) -> dict:
     out = {}
     over = ["time.t_end=0.2"] if quick else []
     uniform = run(load_config("noh_polar", over))
-    two = run(load_config("noh_paper_cold", over))
+    two = run(load_config("noh_paper_cold", [*over, "refinement.extent=[0.4]"]))  # the static block
     coarse = run(load_config("noh_polar", over + ["grid.n=[50]", "time.dt=0.004"]))
     out["uniform_fine"] = {**uniform.errors(), **_timing(uniform)}
     out["two_level"] = {**two.errors(), **_timing(two)}
