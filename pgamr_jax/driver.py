@@ -258,7 +258,30 @@ def advance(
         return jax.lax.while_loop(cond, body, carry)
     if checkpoints is None and tc.dt is not None:
         checkpoints = tc.step_bound
+    carry = perturbed_from_the_start(carry, params, cfl=tc.dt is None)
     return eqxi.while_loop(cond, body, carry, kind=kind, max_steps=tc.step_bound, checkpoints=checkpoints)
+
+
+def perturbed_from_the_start(carry: Carry, params: Params, cfl: bool) -> Carry:
+    """The carry with the leaves that one step makes depend on the coefficients (the state and the largest
+    displacement; in CFL mode the time and a failure's time too, through dt) times an exact one that depends on
+    them, so the values keep their bits.
+
+    Equinox's checkpointed loop finds which leaves of the carry are perturbed by a fixed point, linearising the whole
+    body once per round: from an unperturbed initial state that takes a round per link of the chain (the state, then
+    what the state sets). Perturbed from the start, the first round is the last."""
+    coefficients = [x for x in jax.tree.leaves(params) if jnp.issubdtype(x.dtype, jnp.inexact)]
+    if not coefficients:
+        return carry
+    one = 1.0 + 0.0 * sum(jnp.sum(x) for x in coefficients)
+
+    def seeded(x):
+        return x * one.astype(x.dtype) if jnp.issubdtype(x.dtype, jnp.inexact) else x
+
+    out = eqx.tree_at(lambda c: (c.state, c.max_displacement), carry, replace_fn=lambda x: jax.tree.map(seeded, x))
+    if cfl:
+        out = eqx.tree_at(lambda c: (c.t, c.status.time), out, replace_fn=seeded)
+    return out
 
 
 advance_jit = eqx.filter_jit(advance)

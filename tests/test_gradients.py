@@ -78,6 +78,38 @@ def test_gradient_matches_central_differences(case):
         assert fd == pytest.approx(float(grad[n]), rel=1e-6), n
 
 
+@pytest.mark.parametrize("name", ["sod", "sod_cfl"])
+def test_a_carry_perturbed_from_the_start_takes_one_round_and_changes_no_bit(name, monkeypatch):
+    """The checkpointed loop's carry is perturbed from the start (`driver.perturbed_from_the_start`): equinox's
+    fixed point of the perturbed leaves then linearises the body once in the forward and once in the backward
+    (without the seed twice each: the state becomes perturbed in the first round, what it sets in the second), and
+    the value and gradient keep every bit."""
+    import pgamr_jax.driver as driver
+
+    case = small(name)
+    linearize, rounds = jax.linearize, []
+
+    def counted(*args, **kwargs):
+        rounds.append(1)
+        return linearize(*args, **kwargs)
+
+    monkeypatch.setattr(jax, "linearize", counted)
+
+    def value_and_grad():
+        rounds.clear()
+        f = jax.value_and_grad(lambda v: case.loss(with_values(case.problem.params, v))[0])
+        out = jax.jit(f)(case.values)
+        return len(rounds), out
+
+    seeded_rounds, seeded = value_and_grad()
+    monkeypatch.setattr(driver, "perturbed_from_the_start", lambda carry, params, cfl: carry)
+    plain_rounds, plain = value_and_grad()
+    assert seeded_rounds == 2
+    assert plain_rounds == 4
+    for a, b in zip(jax.tree.leaves(seeded), jax.tree.leaves(plain), strict=True):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_forward_mode_agrees_with_reverse_mode():
     c = small("sod")
     _, grad = c.vg(c.values)
