@@ -150,7 +150,8 @@ def summarise(records: list[dict]) -> dict:
     if two is not None:
         paper = polar.get(f"noh_polar/pgamr/{PAPER_BLOCK}, p0 = 1e-3 (paper)/400")
         tl = {"two_level": _brief(two), "paper_p0_1e-3": _brief(paper)}
-        uniform_curve = curves(records, "noh_2d").get(("pgamr", "polar uniform"))
+        noh_2d = curves(records, "noh_2d")
+        uniform_curve = noh_2d.get(("pgamr", "polar uniform"))
         window = polar.get(f"noh_polar/pgamr/{PAPER_WINDOW}/400")
         if window is not None:
             tl["adaptive_window"] = _brief(window)
@@ -174,7 +175,7 @@ def summarise(records: list[dict]) -> dict:
         if uniform_curve:
             ratio_4 = (("ratio_4", "polar two-level ratio 4"), ("window_ratio_4", "polar adaptive window ratio 4"))
             for key, label in ratio_4:
-                curve = curves(records, "noh_2d").get(("pgamr", label))
+                curve = noh_2d.get(("pgamr", label))
                 if curve and len(curve) >= 2:
                     tl[f"{key}_vs_uniform_at_equal_error"] = compare(curve, uniform_curve)
         out["two_level"] = tl

@@ -205,13 +205,12 @@ def _parse_value(text: str) -> Any:
         return text
 
 
-_EXCLUSIVE = {
-    ("time", "dt"): "cfl",
-    ("time", "cfl"): "dt",
-    ("refinement", "extent"): "window",
-    ("refinement", "window"): "extent",
-}
-"""Keys of which a config holds one: overriding one removes the other, unless both are overridden."""
+_EXCLUSIVE_PAIRS = (("time", "cfl", "dt"), ("refinement", "extent", "window"))
+"""Keys of which a config holds one (table, key, key): overriding one removes the other, unless both are
+overridden (then the overrides are refused)."""
+
+_EXCLUSIVE = {(t, a): b for t, x, y in _EXCLUSIVE_PAIRS for a, b in ((x, y), (y, x))}
+"""Each exclusive key's partner, by (table, key)."""
 
 
 def _apply_override(raw: dict[str, Any], spec: str) -> None:
@@ -234,9 +233,9 @@ def _apply_override(raw: dict[str, Any], spec: str) -> None:
 def _check_exclusive(overrides: Sequence[str]) -> None:
     """Refuse overrides that set both keys of an exclusive pair (each would remove the other)."""
     keys = {tuple(p.strip() for p in o.partition("=")[0].split(".")) for o in overrides}
-    for key, partner in _EXCLUSIVE.items():
-        if key < (key[0], partner) and key in keys and (key[0], partner) in keys:
-            raise ConfigError(f"{key[0]}: give exactly one of '{key[1]}' and '{partner}' (both were set with --set)")
+    for table, a, b in _EXCLUSIVE_PAIRS:
+        if (table, a) in keys and (table, b) in keys:
+            raise ConfigError(f"{table}: give exactly one of '{a}' and '{b}' (both were set with --set)")
 
 
 def load_config(
