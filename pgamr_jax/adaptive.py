@@ -1,7 +1,8 @@
 """Adaptive two levels: a fine window along logical axis 0 that the flow places, moved between coarse steps.
 
 The window is `count` coarse cells of axis 0 (x, or r), refined `ratio` times in space and time (the other axes
-whole, refined as the static block refines them: polar theta not at all), at an offset that is data: the state
+whole, refined as the static block refines them: polar theta not at all; or, on Cartesian grids, a static span of
+them, whose sides that face the coarse level are a static block's), at an offset that is data: the state
 carries it (`Placement`), so the shapes never change and one compiled step serves every placement. The fine
 level's geometry is the whole fine grid's with a `BlockWindow` at the offset, as a device's slab is
 (`sharding.py`): its position-dependent constants are the whole grid's rows.
@@ -17,10 +18,10 @@ neither's reach.
 
 Regridding, every `every` coarse steps, after the restriction (`regrid`):
 
-* the indicator on the coarse level (`indicator`): the scaled jumps |f_j+1 - f_j-1| / (f_j+1 + f_j-1) of density
-  and of pressure (against the momentum flux p + rho u^2, so that a cold gas' pressure noise does not count), the
-  largest over the other axes: dimensionless in [0, 1], about 1 at a shock or contact whatever its strength, of
-  the order of h |f'| / f in smooth flow, so one threshold serves every scene;
+* the indicator on the coarse level (`indicator`): the scaled jumps |f_j+1 - f_j-1| / (f_j+1 + f_j-1) along every
+  axis of density and of pressure (against the momentum flux p + rho u^2, so that a cold gas' pressure noise does
+  not count), the largest over the other axes (over the span): dimensionless in [0, 1], about 1 at a shock or
+  contact whatever its strength, of the order of h |f'| / f in smooth flow, so one threshold serves every scene;
 * the cells above `threshold`, widened by `buffer` coarse cells, are marked;
 * the window takes the offset that covers the most marked cells (the middle of the best offsets, so that a
   feature narrower than the window is centred in it); with none marked the window is inactive and the composite
@@ -50,6 +51,7 @@ from .hierarchy import POSITIVE_TRANSFER_KERNEL as POS
 from .hierarchy import (
     TRANSFER_KERNEL,
     AxisBlock,
+    AxisTransfer,
     CoarseFill,
     Levels,
     _apply,
@@ -145,14 +147,28 @@ class AdaptiveTwoLevel(AbstractStepper):
     restricted_rows: Bool[Array, "4 count"]
     """The window's coarse rows that get the fine solution, for each side configuration (2 lo_open + hi_open)."""
     across: Bool[Array, " *other"]
-    """The cells of the other axes that a restricted row restricts (all of them: those axes are refined whole)."""
+    """The coarse cells of the other axes that a restricted row restricts: all of them where those axes are
+    refined whole, else those of the static span whose restriction stencil stays in zone 1."""
+    spans: tuple[AxisBlock, ...]
+    """The window along the other axes: the whole of each, or the static span `across` of `build`."""
+    zone2_across: Bool[Array, " *fine_other"]
+    """Fine zone 2 along the other axes (next to a static span's sides that face the coarse level)."""
+    owned_across: Bool[Array, " *fine_other"]
+    """The fine cells of the other axes under `across`."""
 
     @staticmethod
     def build(
-        coarse: LevelSolver, ratio: int, count: int, threshold: float, every: int = 1, buffer: int = 2
+        coarse: LevelSolver,
+        ratio: int,
+        count: int,
+        threshold: float,
+        every: int = 1,
+        buffer: int = 2,
+        across: tuple[tuple[int, int], ...] | None = None,
     ) -> AdaptiveTwoLevel:
-        """Derive the window's fine level, zone 2 and transfer matrices. Raises InputError naming
-        `refinement.window` where the geometry or the domain cannot hold a moving window."""
+        """Derive the window's fine level, zone 2 and transfer matrices. `across`: (start, stop) coarse cells of
+        each other axis that the window spans (Cartesian grids; default the whole axes). Raises InputError naming
+        `refinement.window` (or `refinement.across`) where the geometry or the domain cannot hold the window."""
         geo = coarse.geometry
         n = geo.shape[0]
         lo_b, hi_b = coarse.boundaries[0]
@@ -161,12 +177,19 @@ class AdaptiveTwoLevel(AbstractStepper):
         if count < n and (isinstance(lo_b, Periodic) or isinstance(hi_b, Periodic)):
             raise InputError("refinement.window: a moving window needs a non-periodic axis 0")
         coarse = dataclasses.replace(coarse, loop_stages=coarse.remesher.compiles_slowly)
-        cells = ((0, n),) if geo.block_is_disc else tuple((0, k) for k in geo.shape)
+        if across is not None and (geo.block_is_disc or len(across) != geo.ndim - 1):
+            raise InputError(
+                f"refinement.across: lo, hi for each of the {geo.ndim - 1} axes after axis 0 of a cartesian grid"
+            )
+        cells = ((0, n),) if geo.block_is_disc else ((0, n),) + (across or tuple((0, k) for k in geo.shape[1:]))
         whole = tuple(AxisBlock(*span) for span in geo.block_spans(cells, ratio))
         window = BlockWindow(count * ratio, jnp.zeros((), jnp.int32))
         fine_geo = dataclasses.replace(geo.refine(whole), window=window)
-        bounds = ((_placeholder(), _placeholder()),) + tuple(coarse.boundaries[1:])
-        sides = ((True, True),) + ((False, False),) * (geo.ndim - 1)
+        bounds = ((_placeholder(), _placeholder()),) + tuple(
+            (_placeholder() if ax.lo_open else lo, _placeholder() if ax.hi_open else hi)
+            for ax, (lo, hi) in zip(whole[1:], coarse.boundaries[1:], strict=True)
+        )
+        sides = ((True, True),) + tuple((ax.lo_open, ax.hi_open) for ax in whole[1:])
         fine = WindowSolver(
             fine_geo, bounds, coarse.remesher, coarse.scheme, coarse.loop_stages, sides, jnp.ones(2, bool)
         )
@@ -194,6 +217,7 @@ class AdaptiveTwoLevel(AbstractStepper):
             )
         prolong, restrict, positive = [jnp.asarray(p0)], [jnp.asarray(w0)], [jnp.asarray(_transfer(nodes, x_r, POS))]
         prolong_positive = [jnp.asarray(_transfer(x_f, np.arange(-gc, count + gc, dtype=float), POS))]
+        across_1d, zone2_1d, owned_1d = [], [], []
         for ax in whole[1:]:
             if ax.ratio == 1:  # an axis not refined (polar theta): fine and coarse padded alike
                 if gf != gc:
@@ -202,15 +226,30 @@ class AdaptiveTwoLevel(AbstractStepper):
                 prolong_positive.append(None)
                 restrict.append(None)
                 positive.append(None)
+                across_1d.append(np.ones(ax.n_coarse, bool))
+                zone2_1d.append(np.zeros(ax.n_fine, bool))
+                owned_1d.append(np.ones(ax.n_fine, bool))
                 continue
-            x_p, c_nodes = ax.coarse_position(gf), np.arange(-gc, ax.n_coarse + gc)
-            prolong.append(jnp.asarray(_transfer(x_p, c_nodes)))
-            prolong_positive.append(jnp.asarray(_transfer(x_p, c_nodes, POS)))
-            x = ax.coarse_position(gr)
-            k_nodes = np.arange(ax.count, dtype=float)
-            restrict.append(jnp.asarray(_transfer(k_nodes, x)))
-            positive.append(jnp.asarray(_transfer(k_nodes, x, POS)))
-        across = _outer([np.ones(k, bool) for k in geo.shape[1:]]) if geo.ndim > 1 else np.ones((), bool)
+            tr = AxisTransfer.of(ax, w2, gf, gc, gr)
+            if not tr.restricted.any():
+                raise InputError(
+                    f"refinement.across: {ax.count} coarse cells leave no cell to restrict inside zone 2 ({w2} fine "
+                    "cells on each side that faces the coarse level): widen the span"
+                )
+            prolong.append(jnp.asarray(tr.prolong))
+            prolong_positive.append(jnp.asarray(tr.prolong_positive))
+            restrict.append(jnp.asarray(tr.restrict))
+            positive.append(jnp.asarray(tr.restrict_positive))
+            cells_1d = np.zeros(ax.n_coarse, bool)
+            cells_1d[ax.start : ax.start + ax.count] = tr.restricted
+            across_1d.append(cells_1d)
+            zone2_1d.append(tr.zone2)
+            owned_1d.append(np.repeat(tr.restricted, ax.ratio))
+        if geo.ndim > 1:
+            across, zone2_across = _outer(across_1d), _outer(zone2_1d, np.logical_or)
+            owned_across = _outer(owned_1d)
+        else:
+            across, zone2_across, owned_across = (np.ones((), bool), np.zeros((), bool), np.ones((), bool))
         return AdaptiveTwoLevel(
             coarse,
             fine,
@@ -227,6 +266,9 @@ class AdaptiveTwoLevel(AbstractStepper):
             tuple(positive),
             jnp.asarray(np.stack(rows)),
             jnp.asarray(across),
+            tuple(whole[1:]),
+            jnp.asarray(zone2_across),
+            jnp.asarray(owned_across),
         )
 
     # -- what a placement means ----------------------------------------------------------------------------
@@ -245,7 +287,7 @@ class AdaptiveTwoLevel(AbstractStepper):
         nf, w2 = self.count * self.ratio, self.zone2_width
         i = jnp.arange(nf)
         band = (lo & (i < w2)) | (hi & (i >= nf - w2))
-        return jnp.broadcast_to(band.reshape((-1,) + (1,) * (self.coarse.geometry.ndim - 1)), self.fine.geometry.shape)
+        return band.reshape((-1,) + (1,) * (self.coarse.geometry.ndim - 1)) | self.zone2_across[None]
 
     def _rows_restricted(self, placement: Placement) -> Bool[Array, " count"]:
         lo, hi = self.sides_open(placement.offset)
@@ -261,8 +303,7 @@ class AdaptiveTwoLevel(AbstractStepper):
 
     def fine_owned(self, placement: Placement) -> Bool[Array, " *fine"]:
         rows = jnp.repeat(self._rows_restricted(placement), self.ratio)
-        shape = self.fine.geometry.shape
-        return jnp.broadcast_to(rows.reshape((-1,) + (1,) * (len(shape) - 1)), shape)
+        return rows.reshape((-1,) + (1,) * (self.coarse.geometry.ndim - 1)) & self.owned_across[None]
 
     def block_geometry(self, offset: int) -> AbstractGeometry:
         """The fine level's geometry with the window at a concrete offset (outputs, exact solutions, initial
@@ -270,13 +311,18 @@ class AdaptiveTwoLevel(AbstractStepper):
         window = BlockWindow(self.count * self.ratio, jnp.asarray(int(offset) * self.ratio, jnp.int32))
         return dataclasses.replace(self.fine.geometry, window=window)
 
-    def placed_solver(self, placement: Placement, boundaries=None) -> WindowSolver:
-        """The fine level with its window at the placement (ghosts of axis 0 as `boundaries`, default unchanged)."""
+    def placed_solver(self, placement: Placement, boundaries=None, fill=None) -> WindowSolver:
+        """The fine level with its window at the placement (ghosts of axis 0 as `boundaries`, default unchanged;
+        those of a static span's sides that face the coarse level from `fill`)."""
         lo, hi = self.sides_open(placement.offset)
         window = BlockWindow(self.count * self.ratio, (placement.offset * self.ratio).astype(jnp.int32))
         solver = eqx.tree_at(lambda s: (s.geometry.window, s.sides_open), self.fine, (window, jnp.stack([lo, hi])))
         if boundaries is not None:
-            solver = eqx.tree_at(lambda s: s.boundaries, solver, (boundaries,) + tuple(self.fine.boundaries[1:]))
+            others = tuple(
+                (fill if ax.lo_open else lo_b, fill if ax.hi_open else hi_b)
+                for ax, (lo_b, hi_b) in zip(self.spans, self.fine.boundaries[1:], strict=True)
+            )
+            solver = eqx.tree_at(lambda s: s.boundaries, solver, (boundaries,) + others)
         return solver
 
     # -- the stepper's description -------------------------------------------------------------------------
@@ -319,6 +365,13 @@ class AdaptiveTwoLevel(AbstractStepper):
         )
         return PlacedLevels(coarse, fine, placement)
 
+    def _block(self, a: Array, offset, lead: int) -> Array:
+        """The window's coarse cells of a coarse array (grid axes from `lead`): its rows at the offset, and the
+        static span of the other axes."""
+        a = jax.lax.dynamic_slice_in_dim(a, offset, self.count, lead)
+        idx = (slice(None),) * (lead + 1) + tuple(slice(ax.start, ax.start + ax.count) for ax in self.spans)
+        return a[idx]
+
     # -- the exchange --------------------------------------------------------------------------------------
 
     def prolongate(self, params: Params, coarse: State, t, offset, positive: bool = False) -> GridFields:
@@ -348,23 +401,24 @@ class AdaptiveTwoLevel(AbstractStepper):
         for side, b, is_open in (("lo", self.domain_edges[0], lo), ("hi", self.domain_edges[1], hi)):
             filled = b.fill(fields, 0, side, gr, t, centres, params)
             fields = jax.tree.map(lambda f, z, o=is_open: jnp.where(o, z, f), filled, fields)
-        for axis, (lo_b, hi_b) in enumerate(self.coarse.boundaries[1:], start=1):
-            for side, b in (("lo", lo_b), ("hi", hi_b)):
-                fields = b.fill(fields, axis, side, gr, t, centres, params)
+        for axis, (ax, (lo_b, hi_b)) in enumerate(zip(self.spans, self.coarse.boundaries[1:], strict=True), start=1):
+            for side, b, is_open in (("lo", lo_b, ax.lo_open), ("hi", hi_b, ax.hi_open)):
+                if not is_open:  # an open side's pad stays zero: no restricted cell's stencil reaches it
+                    fields = b.fill(fields, axis, side, gr, t, centres, params)
         stacked = jnp.concatenate([fields.rho[None], fields.mom, fields.ener[None]]) * geo.volumes(gr)
         inner = tuple(slice(gr, -gr) for _ in self.prolong)
-        cvol = jax.lax.dynamic_slice_in_dim(self.coarse.geometry.volumes(0), placement.offset, self.count, 0)
+        cvol = self._block(self.coarse.geometry.volumes(0), placement.offset, 0)
         high = _apply(self.restrict, stacked, 1, inner) / cvol
         low = _apply(self.restrict_positive, stacked, 1, inner) / cvol
         d = geo.vector_dim
         c = admissible_fraction(low, high - low, d)
         out = low + c * (high - low)
-        mask = jax.lax.dynamic_slice_in_dim(self.restricted(placement), placement.offset, self.count, 0)
+        mask = self._block(self.restricted(placement), placement.offset, 0)
 
         def put(a, new, lead):
-            old = jax.lax.dynamic_slice_in_dim(a, placement.offset, self.count, lead)
-            zero = jnp.zeros((), placement.offset.dtype)
-            start = (zero,) * lead + (placement.offset,) + (zero,) * (a.ndim - lead - 1)
+            old = self._block(a, placement.offset, lead)
+            start = (0,) * lead + (placement.offset,) + tuple(ax.start for ax in self.spans)
+            start = tuple(jnp.asarray(k, placement.offset.dtype) for k in start)
             return jax.lax.dynamic_update_slice(a, jnp.where(mask, new, old), start)
 
         return State(put(coarse.rho, out[0], 0), put(coarse.mom, out[1 : 1 + d], 1), put(coarse.ener, out[1 + d], 0))
@@ -383,7 +437,7 @@ class AdaptiveTwoLevel(AbstractStepper):
             lo, hi = self.sides_open(pl.offset)
             fill = CoarseFill(old, new, jnp.asarray(t), jnp.asarray(dt))
             edges = (WindowEdge(self.domain_edges[0], fill, ~lo), WindowEdge(self.domain_edges[1], fill, ~hi))
-            solver = self.placed_solver(pl, edges)
+            solver = self.placed_solver(pl, edges, fill)
             zone2 = self.zone2(pl)
 
             def overwrite(fine, fields):
@@ -414,7 +468,7 @@ class AdaptiveTwoLevel(AbstractStepper):
 
     def placement_for(self, params: Params, coarse: State) -> tuple[Int[Array, ""], Bool[Array, ""]]:
         """The offset that covers the most marked coarse cells (the middle of the best), and whether any is."""
-        marked = indicator(params, coarse) > self.threshold
+        marked = indicator(params, coarse, self.across) > self.threshold
         if self.buffer:
             k = jnp.ones(2 * self.buffer + 1)
             marked = jnp.convolve(marked.astype(k.dtype), k, mode="same") > 0.5
@@ -463,25 +517,32 @@ class AdaptiveTwoLevel(AbstractStepper):
         return PlacedLevels(levels.coarse, fine, Placement(offset, active, pl.steps))
 
 
-def indicator(params: Params, state: State) -> Float[Array, " n"]:
-    """Per coarse cell of axis 0, the largest scaled jump over the other axes, in [0, 1]: of density,
-    |rho_j+1 - rho_j-1| / (rho_j+1 + rho_j-1), and of pressure against the momentum flux,
-    |p_j+1 - p_j-1| / (p_j+1 + p_j-1 + (rho u^2)_j+1 + (rho u^2)_j-1), so that the relative noise of a cold gas'
-    tiny pressure does not count (the edge cells are compared with themselves)."""
+def indicator(params: Params, state: State, across: Bool[Array, " *other"] | None = None) -> Float[Array, " n"]:
+    """Per coarse cell of axis 0, the largest scaled jump along any axis over the other axes (over the cells
+    `across` of them, if given), in [0, 1]: of density, |rho_j+1 - rho_j-1| / (rho_j+1 + rho_j-1), and of pressure
+    against the momentum flux, |p_j+1 - p_j-1| / (p_j+1 + p_j-1 + (rho u^2)_j+1 + (rho u^2)_j-1), so that the
+    relative noise of a cold gas' tiny pressure does not count (the edge cells are compared with themselves).
+    Jumps along the other axes count too: a front whose normal lies across axis 0 (the quarter circle of a
+    Cartesian Noh shock where it meets the y axis) marks its rows."""
     p = state.pressure(params)
     flux = p + jnp.sum(state.mom * state.velocity(), axis=0)
     out = None
-    for f, scale in ((state.rho, state.rho), (p, flux)):
-        up, down = _neighbours(f)
-        s_up, s_down = _neighbours(scale)
-        den = s_up + s_down
-        jump = jnp.where(den > 0.0, jnp.abs(up - down) / jnp.where(den > 0.0, den, 1.0), 0.0)
-        jump = jnp.max(jump.reshape(jump.shape[0], -1), axis=1)
-        out = jump if out is None else jnp.maximum(out, jump)
+    for axis in range(state.rho.ndim):
+        for f, scale in ((state.rho, state.rho), (p, flux)):
+            up, down = _neighbours(f, axis)
+            s_up, s_down = _neighbours(scale, axis)
+            den = s_up + s_down
+            jump = jnp.where(den > 0.0, jnp.abs(up - down) / jnp.where(den > 0.0, den, 1.0), 0.0)
+            if across is not None:
+                jump = jnp.where(across[None], jump, 0.0)
+            jump = jnp.max(jump.reshape(jump.shape[0], -1), axis=1)
+            out = jump if out is None else jnp.maximum(out, jump)
     return out
 
 
-def _neighbours(f: Array) -> tuple[Array, Array]:
-    """f at j + 1 and j - 1 along axis 0, the edge cells repeated."""
-    padded = jnp.concatenate([f[:1], f, f[-1:]], axis=0)
-    return padded[2:], padded[:-2]
+def _neighbours(f: Array, axis: int = 0) -> tuple[Array, Array]:
+    """f at j + 1 and j - 1 along `axis`, the edge cells repeated."""
+    n = f.shape[axis]
+    first, last = jax.lax.slice_in_dim(f, 0, 1, axis=axis), jax.lax.slice_in_dim(f, n - 1, n, axis=axis)
+    padded = jnp.concatenate([first, f, last], axis=axis)
+    return jax.lax.slice_in_dim(padded, 2, n + 2, axis=axis), jax.lax.slice_in_dim(padded, 0, n, axis=axis)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
@@ -91,6 +92,49 @@ class AxisBlock(eqx.Module):
         """Centres of the fine cells -ghost .. n_fine + ghost in coarse logical units (coarse centre j at j)."""
         i = np.arange(-ghost, self.n_fine + ghost)
         return self.start + (i + 0.5) / self.ratio - 0.5
+
+
+class AxisTransfer(NamedTuple):
+    """The static coupling along one refined axis of a block: the transfer matrices, the fine zone 2 and the coarse
+    cells of the block that the restriction may set."""
+
+    prolong: np.ndarray
+    """(padded fine, padded coarse): M'4 weights of the coarse nodes at the fine centres."""
+    prolong_positive: np.ndarray
+    """The same with the B-spline's weights (>= 0)."""
+    restrict: np.ndarray
+    """(count, padded fine): M'4 weights of the fine particles at the block's coarse nodes."""
+    restrict_positive: np.ndarray
+    zone2: np.ndarray
+    """(n_fine,): the fine cells within `w2` of an open side."""
+    restricted: np.ndarray
+    """(count,): the block's coarse cells whose restriction stencil reaches neither zone 2 nor an open side's
+    ghosts."""
+
+    @staticmethod
+    def of(ax: AxisBlock, w2: int, gf: int, gc: int, gr: int) -> AxisTransfer:
+        """For zone 2 `w2` fine cells wide, fine and coarse ghost layers `gf`, `gc`, restriction ghost `gr`."""
+        x_p, c_nodes = ax.coarse_position(gf), np.arange(-gc, ax.n_coarse + gc)
+        x = ax.coarse_position(gr)
+        nodes = np.arange(ax.start, ax.start + ax.count, dtype=float)
+        w = _transfer(nodes, x)
+        i = np.arange(ax.n_fine)
+        z2 = np.zeros(ax.n_fine, bool)
+        if ax.lo_open:
+            z2 |= i < w2
+        if ax.hi_open:
+            z2 |= i >= ax.n_fine - w2
+        i_pad = np.arange(-gr, ax.n_fine + gr)
+        bad = (i_pad < 0) & ax.lo_open | (i_pad >= ax.n_fine) & ax.hi_open
+        bad[gr : gr + ax.n_fine] |= z2
+        return AxisTransfer(
+            _transfer(x_p, c_nodes),
+            _transfer(x_p, c_nodes, POSITIVE_TRANSFER_KERNEL),
+            w,
+            _transfer(nodes, x, POSITIVE_TRANSFER_KERNEL),
+            z2,
+            ~np.any((w != 0.0) & bad[None, :], axis=1),
+        )
 
 
 def _transfer(x: np.ndarray, nodes: np.ndarray, kernel=TRANSFER_KERNEL) -> np.ndarray:
@@ -204,23 +248,12 @@ class TwoLevel(AbstractStepper):
                 zone2_1d.append(np.zeros(ax.n_fine, bool))
                 ok = np.ones(ax.count, bool)
             else:
-                prolong.append(jnp.asarray(_transfer(ax.coarse_position(gf), np.arange(-gc, ax.n_coarse + gc))))
-                x = ax.coarse_position(gr)
-                nodes = np.arange(ax.start, ax.start + ax.count, dtype=float)
-                w = _transfer(nodes, x)  # (count, padded fine)
-                restrict.append(jnp.asarray(w))
-                positive.append(jnp.asarray(_transfer(nodes, x, POSITIVE_TRANSFER_KERNEL)))
-                i = np.arange(ax.n_fine)
-                z2 = np.zeros(ax.n_fine, bool)
-                if ax.lo_open:
-                    z2 |= i < w2
-                if ax.hi_open:
-                    z2 |= i >= ax.n_fine - w2
-                zone2_1d.append(z2)
-                i_pad = np.arange(-gr, ax.n_fine + gr)
-                bad = (i_pad < 0) & ax.lo_open | (i_pad >= ax.n_fine) & ax.hi_open
-                bad[gr : gr + ax.n_fine] |= z2
-                ok = ~np.any((w != 0.0) & bad[None, :], axis=1)
+                tr = AxisTransfer.of(ax, w2, gf, gc, gr)
+                prolong.append(jnp.asarray(tr.prolong))
+                restrict.append(jnp.asarray(tr.restrict))
+                positive.append(jnp.asarray(tr.restrict_positive))
+                zone2_1d.append(tr.zone2)
+                ok = tr.restricted
             restricted_1d.append(ok)
             owned_1d.append(np.repeat(ok, ax.ratio))
         if not all(r.any() for r in restricted_1d):

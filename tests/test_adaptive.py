@@ -18,6 +18,8 @@ from pgamr_jax.runner import build, run
 from pgamr_jax.runner.loop import restart_state
 from pgamr_jax.state import State
 
+_SOD_2D = ['grid.geometry="cartesian2d"', "grid.n=[48, 48]", "grid.lo=[0.0, 0.0]", "grid.hi=[1.0, 1.0]"]
+
 
 def _sod(n: int, *overrides: str):
     return build(load_config("sod", [f"grid.n=[{n}]", *overrides]))
@@ -62,6 +64,17 @@ def test_the_window_goes_where_the_marked_cells_are():
     assert bool(active) and int(offset) == 40  # cells 40 .. 59: the jump in the middle
     offset, active = ad.placement_for(problem.params, _uniform(problem.params, ad.coarse.geometry))
     assert not bool(active)
+
+
+def test_a_front_across_axis_0_marks_its_rows():
+    """On a 2D grid, a jump along y (a front whose normal lies across axis 0) marks every row of x, and a span of
+    y that leaves the front out marks none (the Cartesian Noh shock meets the y axis so)."""
+    params = _sod(10).params
+    below = np.broadcast_to(np.arange(40) < 20, (8, 40))  # the front between cells 19 and 20 of y
+    rho, p = np.where(below, 1.0, 0.125), np.where(below, 1.0, 0.1)
+    state = State.from_primitives(params, jnp.asarray(rho), jnp.zeros((2, 8, 40)), jnp.asarray(p))
+    assert (np.asarray(indicator(params, state)) > 0.5).all()
+    assert (np.asarray(indicator(params, state, jnp.asarray(np.arange(40) < 16))) == 0.0).all()
 
 
 def test_nothing_marked_is_the_coarse_run():
@@ -191,6 +204,10 @@ def test_a_snapshot_restores_the_placement(tmp_path):
         (["refinement.extent=[0.2, 0.6]", "refinement.threshold=0.2"], "refinement.threshold"),
         (["refinement.window=0.4", "refinement.every=0"], "refinement.every"),
         (["refinement.window=0.4", "parallel.devices=2"], "parallel.devices"),
+        (["refinement.extent=[0.2, 0.6]", "refinement.across=[0.0, 0.5]"], "refinement.across"),
+        (["refinement.window=0.4", "refinement.across=[0.0, 0.5]"], "refinement.across"),
+        ([*_SOD_2D, "refinement.window=0.5", "refinement.across=[0.0, 0.505]"], "refinement.across"),
+        ([*_SOD_2D, "refinement.window=0.5", "refinement.across=[0.0, 1.5]"], "refinement.across"),
     ],
 )
 def test_window_config_errors_name_the_key(overrides, key):
@@ -199,10 +216,11 @@ def test_window_config_errors_name_the_key(overrides, key):
         build(cfg)
 
 
-def _polar_zone1_gradient_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement) -> float:
-    """Largest |gradient| of a random weighting of fine zone 1 after one sub-step with respect to the ghost data,
-    at a state with strong contrasts: zero exactly when zone 1 does not see the ghosts (one reverse pass instead of
-    a Jacobian, which the polar window's ghost data make too large)."""
+def _zone1_gradient_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement, dt: float) -> float:
+    """Largest |gradient| of a random weighting of fine zone 1 after one sub-step of `dt` with respect to the ghost
+    data of every side that faces the coarse level (axis 0's through `WindowEdge`, a static span's through the
+    coarse fill), at a state with strong contrasts: zero exactly when zone 1 does not see the ghosts (one reverse
+    pass instead of a Jacobian, which the polar window's ghost data make too large)."""
     from test_hierarchy import _params, _random_state
 
     params = _params()
@@ -211,12 +229,11 @@ def _polar_zone1_gradient_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement) 
     ghosts = ad.prolongate(params, _random_state(params, ad.coarse.geometry, 4), 0.0, placement.offset)
     zone1 = ~np.asarray(ad.zone2(placement))
     weights = jnp.asarray(np.random.default_rng(5).random((4, int(zone1.sum()))))
-    dt = 0.2 * solver0.geometry.dr
 
     def weighted(data: GridFields):
         fill = CoarseFill(data, data, jnp.zeros(()), jnp.ones(()))
         edges = tuple(WindowEdge(b, fill, jnp.asarray(False)) for b in ad.domain_edges)
-        new = ad.placed_solver(placement, edges).step(params, fine, 0.0, dt)[0]
+        new = ad.placed_solver(placement, edges, fill).step(params, fine, 0.0, dt)[0]
         return jnp.sum(weights * jnp.concatenate([new.rho[None], new.mom, new.ener[None]])[:, zone1])
 
     grad = jax.jit(jax.grad(weighted))(ghosts)
@@ -231,12 +248,12 @@ def test_polar_window_zone1_does_not_see_the_ghosts(monkeypatch):
     remesher is shown on the Cartesian window above, and it compiles several times slower.)"""
     problem = build(load_config("noh_polar", ["grid.n=[48]", "grid.n_theta=8", 'numerics.limiter="none"']))
     ad = AdaptiveTwoLevel.build(problem.solver, 2, 24, 0.1)
-    placement = _at(12)
+    placement, dt = _at(12), 0.2 * ad.fine.geometry.dr
     assert ad.zone2_width == 10
-    assert _polar_zone1_gradient_on_ghosts(ad, placement) == 0.0
-    assert _polar_zone1_gradient_on_ghosts(dataclasses.replace(ad, zone2_width=6), placement) > 1e-12
+    assert _zone1_gradient_on_ghosts(ad, placement, dt) == 0.0
+    assert _zone1_gradient_on_ghosts(dataclasses.replace(ad, zone2_width=6), placement, dt) > 1e-12
     monkeypatch.setattr(type(ad.fine), "defect_split", lambda self, row: (None, None))
-    assert _polar_zone1_gradient_on_ghosts(ad, placement) > 1e-12
+    assert _zone1_gradient_on_ghosts(ad, placement, dt) > 1e-12
 
 
 def test_the_paper_run_adaptive():
@@ -270,3 +287,63 @@ def test_radial_window_follows_the_noh_shock():
     assert r.min() < errors["shock_radius"] < r.max()
     assert errors["rel_l1_rho"] <= 1.1 * reference["rel_l1_rho"]
     assert abs(errors["shock_radius"] - 0.2) <= 0.002
+
+
+def _spanned_window(limiter: str) -> AdaptiveTwoLevel:
+    """A window of 24 coarse cells along x over the static span y in [0.25, 0.75] (both of its y sides face the
+    coarse level) on a 48^2 Cartesian grid."""
+    problem = build(load_config("sod", [*_SOD_2D, f'numerics.limiter="{limiter}"']))
+    return AdaptiveTwoLevel.build(problem.solver, 2, 24, 0.1, across=((12, 36),))
+
+
+@pytest.mark.parametrize("limiter, width", [("none", 10), ("positive_hat", 12)])
+def test_spanned_window_zone2_is_the_dependence_on_all_four_sides(limiter, width):
+    """A window over a static span of y: zone 2 lies along all four sides (the span's two as a static block's),
+    and fine zone 1 after a sub-step does not depend on any side's ghosts; at 6 cells it does. The positive
+    remesher's repair is split at the ghosts' front of the span's sides too."""
+    ad = _spanned_window(limiter)
+    placement = _at(12)
+    assert ad.zone2_width == width
+    z2 = np.asarray(ad.zone2(placement))
+    assert z2[:, :width].all() and z2[:, -width:].all() and not z2[width:-width, width:-width].any()
+    dt = 0.2 * ad.fine.geometry.spacing[0]
+    assert _zone1_gradient_on_ghosts(ad, placement, dt) == 0.0
+    narrow = dataclasses.replace(ad, zone2_width=6, zone2_across=jnp.asarray(_band(48, 6)))
+    assert _zone1_gradient_on_ghosts(narrow, placement, dt) > 1e-12
+
+
+def _band(n: int, width: int) -> np.ndarray:
+    i = np.arange(n)
+    return (i < width) | (i >= n - width)
+
+
+def test_a_spanned_window_keeps_a_uniform_state_uniform():
+    """A whole coarse step of the spanned window on a uniform moving gas (prolongation, sub-steps with every
+    side's ghosts from the coarse level, restriction into the span's cells only, regridding): both levels stay
+    uniform to round-off, and the restriction writes the span's cells and no other."""
+    ad = _spanned_window("positive_hat")
+    params = _sod(10).params
+    coarse, fine = _uniform(params, ad.coarse.geometry), _uniform(params, ad.block_geometry(12))
+    stepped, info = ad.step(params, PlacedLevels(coarse, fine, _at(12)), 0.0, 0.005)
+    for level, ref in ((stepped.coarse, coarse), (stepped.fine, fine)):
+        for q in ("rho", "mom", "ener"):
+            np.testing.assert_allclose(np.asarray(getattr(level, q)), np.asarray(getattr(ref, q)), rtol=1e-12)
+    owned = np.asarray(ad.restricted(_at(12)))
+    assert owned.any() and not owned[:, :12].any() and not owned[:, 36:].any() and not owned[:12].any()
+
+
+def test_the_quarter_domain_noh_in_a_spanned_window():
+    """The quarter-domain Cartesian Noh (coarse 60^2, ratio 2) in a window 0.5 wide along x over y < 0.5, to
+    t = 0.3: the window sits on the origin and holds the shock, and the run is as accurate as the static box
+    [0, 0.5]^2 at the same resolution (relative L1 measured 0.00668 against 0.00668; the coarse run alone 0.0140,
+    the uniform fine 120^2 0.00636)."""
+    coarse = ["grid.n=[60, 60]", "time.dt=0.0016", "time.t_end=0.3", "refinement.ratio=2"]
+    window = run(load_config("noh_cartesian", [*coarse, "refinement.window=0.5", "refinement.across=[0.0, 0.5]"]))
+    box = run(load_config("noh_cartesian", [*coarse, "refinement.extent=[0.0, 0.5, 0.0, 0.5]"]))
+    assert window.failure is None and box.failure is None
+    assert int(window.state.placement.offset) == 0 and bool(window.state.placement.active)
+    errors = window.errors()
+    geos, owned = window.placement
+    r = np.hypot(*np.asarray(geos[1].centres(0)))[owned[1]]
+    assert r.min() < errors["shock_radius"] < r.max()
+    assert errors["rel_l1_rho"] <= 1.02 * box.errors()["rel_l1_rho"]

@@ -54,8 +54,19 @@ FULL_CUTS = (
 PAPER_BLOCK = "polar two-level ratio 8 (the paper's)"
 """Configuration label of the paper's two-level run with its static block (coarse 1/50, fine 1/400, R_f = 0.4)."""
 
-ADAPTIVE_CARTESIAN = "rk2 mp4_positive cfl 0.4, adaptive window 0.3 ratio 2"
+UNIFORM_CARTESIAN = "rk2 mp4_positive_hat cfl 0.4"
+"""Configuration label of the quarter-domain Cartesian Noh on uniform grids at cfl 0.4 (the preset's numerics)."""
+
+ADAPTIVE_CARTESIAN = f"{UNIFORM_CARTESIAN}, adaptive window 0.3 ratio 2"
 """Configuration label of the quarter-domain Cartesian Noh with an adaptive band 0.3 wide (n: fine cells per axis)."""
+
+SPANNED_CARTESIAN = f"{UNIFORM_CARTESIAN}, adaptive window 0.3 over y < 0.3 ratio 2"
+"""Configuration label of the quarter-domain Cartesian Noh with the window 0.3 wide along x over the static span
+y < 0.3 (`refinement.across`), around the quarter circle of the shock (n: fine cells per axis of the domain)."""
+
+STATIC_BOX_CARTESIAN = f"{UNIFORM_CARTESIAN}, static box [0, 0.3]^2 ratio 2"
+"""Configuration label of the quarter-domain Cartesian Noh with a static fine box around the origin's quarter circle
+(n: fine cells per axis of the whole domain)."""
 
 PAPER_WINDOW = "polar adaptive window ratio 8 (noh_paper_cold)"
 """Configuration label of the paper's run with the adaptive window 0.3 wide (coarse 1/50, fine 1/400)."""
@@ -121,8 +132,9 @@ def sod(quick: bool) -> list[Case]:
 
 
 def noh_cartesian(quick: bool) -> list[Case]:
-    """Ours at cfl 0.4, at the preset's dt = 0.1 h (5e-4 at 200^2) and with an adaptive window (a band over all of y,
-    0.3 wide in x, ratio 2, labelled by its fine cells per axis); the peers at their own CFL numbers."""
+    """Ours at cfl 0.4, at the preset's dt = 0.1 h (5e-4 at 200^2), with an adaptive window 0.3 wide in x (a band
+    over all of y, and over the span y < 0.3) and with a static box [0, 0.3]^2, all at ratio 2 and labelled by their
+    fine cells per axis; the peers at their own CFL numbers."""
     ns = (50, 100) if quick else (50, 100, 200, 400)
     small = ns[:3]
 
@@ -135,20 +147,27 @@ def noh_cartesian(quick: bool) -> list[Case]:
     out = []
     for n in ns:
         over = (f"grid.n=[{n}, {n}]", "time.cfl=0.4")
-        out.append(
-            Case("noh_cartesian", "pgamr", "rk2 mp4_positive cfl 0.4", n, "noh_cartesian", over, repeats=our_reps(n))
-        )
+        out.append(Case("noh_cartesian", "pgamr", UNIFORM_CARTESIAN, n, "noh_cartesian", over, repeats=our_reps(n)))
     if not quick:
         for n in (200, 400):  # coarse n / 2: a window 0.3 wide needs 30 coarse cells for zone 2 and the restriction
-            over = (f"grid.n=[{n // 2}, {n // 2}]", "time.cfl=0.4", "refinement.ratio=2", "refinement.window=0.3")
-            out.append(
-                Case("noh_cartesian", "pgamr", ADAPTIVE_CARTESIAN, n, "noh_cartesian", over, repeats=our_reps(n))
-            )
+            coarse = (f"grid.n=[{n // 2}, {n // 2}]", "time.cfl=0.4", "refinement.ratio=2")
+            for label, where in (
+                (ADAPTIVE_CARTESIAN, ("refinement.window=0.3",)),
+                (SPANNED_CARTESIAN, ("refinement.window=0.3", "refinement.across=[0.0, 0.3]")),
+                (STATIC_BOX_CARTESIAN, ("refinement.extent=[0.0, 0.3, 0.0, 0.3]",)),
+            ):
+                out.append(Case("noh_cartesian", "pgamr", label, n, "noh_cartesian", (*coarse, *where), repeats=0))
         for n in small:
             over = (f"grid.n=[{n}, {n}]", f"time.dt={0.1 / n!r}")
             out.append(
                 Case(
-                    "noh_cartesian", "pgamr", "rk2 mp4_positive dt 0.1 h", n, "noh_cartesian", over, repeats=our_reps(n)
+                    "noh_cartesian",
+                    "pgamr",
+                    "rk2 mp4_positive_hat dt 0.1 h",
+                    n,
+                    "noh_cartesian",
+                    over,
+                    repeats=our_reps(n),
                 )
             )
     for n in small:

@@ -12,7 +12,16 @@ import math
 
 import numpy as np
 
-from .cases import ADAPTIVE_CARTESIAN, CHARTS, ERROR_KEY, PAPER_BLOCK, PAPER_WINDOW
+from .cases import (
+    ADAPTIVE_CARTESIAN,
+    CHARTS,
+    ERROR_KEY,
+    PAPER_BLOCK,
+    PAPER_WINDOW,
+    SPANNED_CARTESIAN,
+    STATIC_BOX_CARTESIAN,
+    UNIFORM_CARTESIAN,
+)
 
 Curve = list[tuple[int, float, float]]
 """(n, steady wall time, error), sorted by n."""
@@ -180,9 +189,12 @@ def summarise(records: list[dict]) -> dict:
                     tl[f"{key}_vs_uniform_at_equal_error"] = compare(curve, uniform_curve)
         out["two_level"] = tl
     cartesian = curves(records, "noh_cartesian")
-    window, uniform = cartesian.get(("pgamr", ADAPTIVE_CARTESIAN)), cartesian.get(("pgamr", "rk2 mp4_positive cfl 0.4"))
-    if window and uniform:  # above 1, the adaptive window is faster than the uniform grids at equal error
-        out["cartesian_adaptive_window_vs_uniform_at_equal_error"] = compare(window, uniform)
+    uniform = cartesian.get(("pgamr", UNIFORM_CARTESIAN))
+    labels = (("adaptive_window", ADAPTIVE_CARTESIAN), ("spanned_window", SPANNED_CARTESIAN))
+    for key, label in (*labels, ("static_box", STATIC_BOX_CARTESIAN)):
+        two = cartesian.get(("pgamr", label))
+        if two and uniform:  # above 1, the two-level runs are faster than the uniform grids at equal error
+            out[f"cartesian_{key}_vs_uniform_at_equal_error"] = compare(two, uniform)
     ours = [r for r in records if r["case"]["code"] == "pgamr" and r.get("status") == "ok"]
     if ours:
         worst = max(ours, key=lambda r: r["compile_s"])

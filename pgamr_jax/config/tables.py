@@ -16,7 +16,7 @@ from typing import Any
 
 from ..geometry.radial import RADIAL_K as _RADIAL_K
 from ..geometry.registry import GEOMETRY_SPECS, GeometrySpec, GridKey
-from ..hierarchy import block_axes
+from ..hierarchy import block_axes, block_cells
 from ..physics import HYPERVISCOSITY
 from ..remeshing import KERNELS as _KERNEL_REGISTRY
 from ..remeshing import LEGACY_KERNELS
@@ -346,9 +346,10 @@ class RefinementConfig:
 
     ``extent``: on cartesian grids lo, hi per axis (edges on coarse cell faces); on polar2d and radial1d the block
     radius R_f (the fine level is r < R_f, on polar2d the whole circle, refined in r only).
-    ``window``: the width along axis 0 (x, or r) of a fine window over the whole of the other axes, on coarse cell
-    faces, moved every ``every`` coarse steps to cover the most cells whose scaled density or pressure jump exceeds
-    ``threshold``, widened by ``buffer`` coarse cells.
+    ``window``: the width along axis 0 (x, or r) of a fine window over the whole of the other axes (or over the
+    static span ``across`` of them, on cartesian grids), on coarse cell faces, moved every ``every`` coarse steps
+    to cover the most cells whose scaled density or pressure jump exceeds ``threshold``, widened by ``buffer``
+    coarse cells.
     A ``--set`` of ``extent`` removes the config's ``window`` and the other way round (as ``time.dt`` and
     ``time.cfl``), so an adaptive preset takes a static block from the command line."""
 
@@ -365,11 +366,17 @@ class RefinementConfig:
     """window: coarse steps between regriddings, >= 1 (default 1)"""
     buffer: int | None = None
     """window: coarse cells by which the marked cells are widened, >= 0 (default 2)"""
+    across: tuple[float, ...] = ()
+    """window on a cartesian grid: lo, hi per axis after axis 0, on coarse faces, the window's static span there
+    (default: the whole of those axes)"""
 
     def __post_init__(self) -> None:
         _set(self, "ratio", integer(ge=2)("refinement.ratio", self.ratio))
         _set(self, "extent", vector()("refinement.extent", self.extent))
+        _set(self, "across", vector()("refinement.across", self.across))
         if self.window is None:
+            if self.across:
+                raise ConfigError("refinement.across: only with refinement.window (an adaptive window)")
             for key in ("threshold", "every", "buffer"):
                 if getattr(self, key) is not None:
                     raise ConfigError(f"refinement.{key}: only with refinement.window (an adaptive window)")
@@ -396,6 +403,22 @@ class RefinementConfig:
             )
         return int(round(cells))
 
+    def across_cells(self, grid: GridConfig) -> tuple[tuple[int, int], ...] | None:
+        """The window's (start, stop) coarse cells on the axes after axis 0, None for the whole of them
+        (ConfigError naming `refinement.across` off a face, outside the domain or on a grid that is not
+        cartesian)."""
+        if not self.across:
+            return None
+        geo = grid.spec.build(grid)
+        if geo.block_is_disc or geo.ndim < 2:
+            raise ConfigError("refinement.across: only on cartesian grids of 2 or 3 dimensions")
+        box = geo.block_box
+        try:
+            cells = block_cells((box[0][0], box[0][1], *self.across), box, disc=False)
+        except ValueError as exc:
+            raise ConfigError(str(exc).replace("refinement.extent", "refinement.across")) from None
+        return cells[1:]
+
 
 @dataclass(frozen=True)
 class ParallelConfig:
@@ -414,6 +437,7 @@ def check_block(ref: RefinementConfig, grid: GridConfig) -> None:
     geometry that the grid builds)."""
     if ref.window is not None:
         ref.window_cells(grid)
+        ref.across_cells(grid)
         return
     try:
         block_axes(grid.spec.build(grid), tuple(ref.extent), ref.ratio)

@@ -110,7 +110,13 @@ def build(cfg: Config) -> Problem:
                 raise ConfigError("parallel.devices: an adaptive window (refinement.window) runs on one device")
             try:
                 stepper = AdaptiveTwoLevel.build(
-                    solver, ref.ratio, ref.window_cells(cfg.grid), ref.threshold, ref.every, ref.buffer
+                    solver,
+                    ref.ratio,
+                    ref.window_cells(cfg.grid),
+                    ref.threshold,
+                    ref.every,
+                    ref.buffer,
+                    ref.across_cells(cfg.grid),
                 )
             except ValueError as err:
                 raise ConfigError(err) from None

@@ -253,14 +253,21 @@ def test_polar_operators_on_fields_of_r_are_the_radial_operators():
     np.testing.assert_allclose(dif_p, dif_r[:, None] * np.ones_like(dif_p), rtol=1e-12, atol=1e-12)
 
 
-def test_noh_cartesian_coarse_is_symmetric_about_the_diagonal():
-    """noh_cartesian on 50^2 (dt = 2e-3): symmetric about x = y to 1e-10 (measured 6.3e-14); relative L1 below
-    0.05 (measured 0.039; the 200^2 preset, noh_ringing-2026-12-21.json: 0.0083 with plateau 15.62 and diagonal
-    asymmetry 5.6e-11)."""
+def test_noh_cartesian_coarse_is_symmetric_about_the_diagonal_and_exact_in_the_inflow():
+    """noh_cartesian on 50^2 (dt = 2e-3): symmetric about x = y to 1e-10 (measured 1.7e-14); relative L1 below
+    0.032 (measured 0.0288; 0.039 on the B-spline base). The cold inflow ahead of the shock (0.3 < r < 0.8) within
+    0.15 % of the exact density on average, and within 0.3 % in the sector around the diagonal (measured 0.11 % and
+    0.21 %): on the B-spline base the limiter's fallback smoothed a ridge along x = y there (0.73 % and 1.7 %)."""
     result = run(load_config("noh_cartesian", ["grid.n=[50, 50]", "time.dt=0.002"]))
     assert result.failure is None
     err = result.errors()
-    assert err["asymmetry"] <= 1e-10 and err["rel_l1_rho"] <= 0.05
+    assert err["asymmetry"] <= 1e-10 and err["rel_l1_rho"] <= 0.032
+    f = result.fields(0)
+    r, theta = np.hypot(f["x"], f["y"]), np.arctan2(f["y"], f["x"])
+    rel = np.abs(f["rho"] / np.asarray(result.exact(0)[0]) - 1.0)
+    inflow = (r > 0.3) & (r < 0.8)
+    diagonal = inflow & (np.abs(theta - np.pi / 4) < 0.085)
+    assert rel[inflow].mean() <= 1.5e-3 and rel[diagonal].mean() <= 3e-3
 
 
 def test_polar_fold_through_the_origin_conserves_mass():
