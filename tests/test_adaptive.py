@@ -216,28 +216,32 @@ def test_window_config_errors_name_the_key(overrides, key):
         build(cfg)
 
 
-def _zone1_gradient_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement, dt: float) -> float:
-    """Largest |gradient| of a random weighting of fine zone 1 after one sub-step of `dt` with respect to the ghost
-    data of every side that faces the coarse level (axis 0's through `WindowEdge`, a static span's through the
-    coarse fill), at a state with strong contrasts: zero exactly when zone 1 does not see the ghosts (one reverse
-    pass instead of a Jacobian, which the polar window's ghost data make too large)."""
+def _zone1_gradients_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement, dt: float, zones) -> list[float]:
+    """For the zone 2 of each window in `zones` (`ad` with its derived width, or narrower), the largest |gradient|
+    of a random weighting of fine zone 1 after one sub-step of `ad` of `dt` with respect to the ghost data of every
+    side that faces the coarse level (axis 0's through `WindowEdge`, a static span's through the coarse fill), at
+    a state with strong contrasts: zero exactly when that zone 1 does not see the ghosts. One reverse pass, compiled
+    once, instead of a Jacobian, which the ghost data make too large."""
     from test_hierarchy import _params, _random_state
 
     params = _params()
     solver0 = ad.placed_solver(placement)
     fine = _random_state(params, solver0.geometry, 3)
     ghosts = ad.prolongate(params, _random_state(params, ad.coarse.geometry, 4), 0.0, placement.offset)
-    zone1 = ~np.asarray(ad.zone2(placement))
-    weights = jnp.asarray(np.random.default_rng(5).random((4, int(zone1.sum()))))
+    weights = np.random.default_rng(5).random((4,) + solver0.geometry.shape)
 
-    def weighted(data: GridFields):
+    def weighted(data: GridFields, w):
         fill = CoarseFill(data, data, jnp.zeros(()), jnp.ones(()))
         edges = tuple(WindowEdge(b, fill, jnp.asarray(False)) for b in ad.domain_edges)
         new = ad.placed_solver(placement, edges, fill).step(params, fine, 0.0, dt)[0]
-        return jnp.sum(weights * jnp.concatenate([new.rho[None], new.mom, new.ener[None]])[:, zone1])
+        return jnp.sum(w * jnp.concatenate([new.rho[None], new.mom, new.ener[None]]))
 
-    grad = jax.jit(jax.grad(weighted))(ghosts)
-    return max(float(np.max(np.abs(np.asarray(g)))) for g in (grad.rho, grad.mom, grad.ener))
+    grad = jax.jit(jax.grad(weighted))
+    out = []
+    for zone in zones:
+        g = grad(ghosts, jnp.asarray(weights * ~np.asarray(zone.zone2(placement))[None]))
+        out.append(max(float(np.max(np.abs(np.asarray(x)))) for x in (g.rho, g.mom, g.ener)))
+    return out
 
 
 def test_polar_window_zone1_does_not_see_the_ghosts(monkeypatch):
@@ -250,10 +254,10 @@ def test_polar_window_zone1_does_not_see_the_ghosts(monkeypatch):
     ad = AdaptiveTwoLevel.build(problem.solver, 2, 24, 0.1)
     placement, dt = _at(12), 0.2 * ad.fine.geometry.dr
     assert ad.zone2_width == 10
-    assert _zone1_gradient_on_ghosts(ad, placement, dt) == 0.0
-    assert _zone1_gradient_on_ghosts(dataclasses.replace(ad, zone2_width=6), placement, dt) > 1e-12
+    derived, narrow = _zone1_gradients_on_ghosts(ad, placement, dt, [ad, dataclasses.replace(ad, zone2_width=6)])
+    assert derived == 0.0 and narrow > 1e-12
     monkeypatch.setattr(type(ad.fine), "defect_split", lambda self, row: (None, None))
-    assert _zone1_gradient_on_ghosts(ad, placement, dt) > 1e-12
+    assert _zone1_gradients_on_ghosts(ad, placement, dt, [ad])[0] > 1e-12
 
 
 def test_the_paper_run_adaptive():
@@ -307,9 +311,9 @@ def test_spanned_window_zone2_is_the_dependence_on_all_four_sides(limiter, width
     z2 = np.asarray(ad.zone2(placement))
     assert z2[:, :width].all() and z2[:, -width:].all() and not z2[width:-width, width:-width].any()
     dt = 0.2 * ad.fine.geometry.spacing[0]
-    assert _zone1_gradient_on_ghosts(ad, placement, dt) == 0.0
     narrow = dataclasses.replace(ad, zone2_width=6, zone2_across=jnp.asarray(_band(48, 6)))
-    assert _zone1_gradient_on_ghosts(narrow, placement, dt) > 1e-12
+    derived, leak = _zone1_gradients_on_ghosts(ad, placement, dt, [ad, narrow])
+    assert derived == 0.0 and leak > 1e-12
 
 
 def _band(n: int, width: int) -> np.ndarray:

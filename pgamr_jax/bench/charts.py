@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from matplotlib import colormaps
 from matplotlib.figure import Figure
 
 from .cases import CHARTS, ERROR_KEY
@@ -25,10 +26,12 @@ def pareto_chart(records: list[dict], problem: str, path: Path, title: str = "")
         return None
     fig = Figure(figsize=(7.5, 5.2))
     ax = fig.add_subplot()
-    for (code, cfg), pts in sorted(cs.items()):
+    palette = colormaps["tab20"].colors if len(cs) > 10 else None  # past ten lines the default cycle repeats
+    for k, ((code, cfg), pts) in enumerate(sorted(cs.items())):
         t = [p[1] for p in pts]
         e = [p[2] for p in pts]
-        (line,) = ax.loglog(t, e, STYLE.get(code, "-"), marker="o", ms=4, label=f"{code}: {cfg}")
+        color = None if palette is None else palette[k % len(palette)]
+        (line,) = ax.loglog(t, e, STYLE.get(code, "-"), marker="o", ms=4, color=color, label=f"{code}: {cfg}")
         for n, ti, ei in pts:
             ax.annotate(str(n), (ti, ei), textcoords="offset points", xytext=(4, 3), fontsize=7, color=line.get_color())
     ax.set_xlabel("steady wall time (s)")
