@@ -47,7 +47,6 @@ from jaxtyping import Array, Bool, Float, Int
 from .boundary import AbstractBoundary, GridFields, Periodic, interior, pad, set_slab
 from .errors import InputError
 from .geometry.base import AbstractGeometry, BlockWindow
-from .hierarchy import POSITIVE_TRANSFER_KERNEL as POS
 from .hierarchy import (
     TRANSFER_KERNEL,
     AxisBlock,
@@ -57,9 +56,9 @@ from .hierarchy import (
     _apply,
     _outer,
     _placeholder,
-    _transfer,
     overwritten,
     subcycle,
+    zone2_and_restricted,
 )
 from .physics import Params
 from .remeshing import admissible_fraction
@@ -195,28 +194,20 @@ class AdaptiveTwoLevel(AbstractStepper):
         )
         w2 = fine.step_radius
         nf, gf, gc, gr = count * ratio, fine.ghost, coarse.ghost, TRANSFER_KERNEL.radius * ratio
-        x_f = (np.arange(-gf, nf + gf) + 0.5) / ratio - 0.5
-        p0 = _transfer(x_f, np.arange(-gc, count + gc, dtype=float))
-        if np.any(p0[:, [0, -1]] != 0.0):
+        # Axis 0 in the window's own frame (its coarse rows 0 .. count): the matrices hold at every offset, and the
+        # sides' configuration (open or at the domain's edge) only selects the rows that may be restricted.
+        tr0 = AxisTransfer.of(AxisBlock(ratio, 0, count, count), w2, gf, gc, gr)
+        if np.any(tr0.prolong[:, [0, -1]] != 0.0):
             raise InputError("refinement.ratio: the coarse ghost layers are too thin for the window's prolongation")
-        x_r = (np.arange(-gr, nf + gr) + 0.5) / ratio - 0.5
-        nodes = np.arange(count, dtype=float)
-        w0 = _transfer(nodes, x_r)
-        rows = []
-        for lo, hi in ((False, False), (False, True), (True, False), (True, True)):
-            i = np.arange(nf)
-            z2 = (lo & (i < w2)) | (hi & (i >= nf - w2))
-            i_pad = np.arange(-gr, nf + gr)
-            bad = (i_pad < 0) & lo | (i_pad >= nf) & hi
-            bad[gr : gr + nf] |= z2
-            rows.append(~np.any((w0 != 0.0) & bad[None, :], axis=1))
+        sides_configs = ((False, False), (False, True), (True, False), (True, True))
+        rows = [zone2_and_restricted(tr0.restrict, nf, w2, gr, lo, hi)[1] for lo, hi in sides_configs]
         if not rows[3].any():
             raise InputError(
                 f"refinement.window: {count} coarse cells leave no cell to restrict inside zone 2 ({w2} fine cells "
                 "on each side): widen the window"
             )
-        prolong, restrict, positive = [jnp.asarray(p0)], [jnp.asarray(w0)], [jnp.asarray(_transfer(nodes, x_r, POS))]
-        prolong_positive = [jnp.asarray(_transfer(x_f, np.arange(-gc, count + gc, dtype=float), POS))]
+        prolong, restrict = [jnp.asarray(tr0.prolong)], [jnp.asarray(tr0.restrict)]
+        positive, prolong_positive = [jnp.asarray(tr0.restrict_positive)], [jnp.asarray(tr0.prolong_positive)]
         across_1d, zone2_1d, owned_1d = [], [], []
         for ax in whole[1:]:
             if ax.ratio == 1:  # an axis not refined (polar theta): fine and coarse padded alike

@@ -118,23 +118,29 @@ class AxisTransfer(NamedTuple):
         x = ax.coarse_position(gr)
         nodes = np.arange(ax.start, ax.start + ax.count, dtype=float)
         w = _transfer(nodes, x)
-        i = np.arange(ax.n_fine)
-        z2 = np.zeros(ax.n_fine, bool)
-        if ax.lo_open:
-            z2 |= i < w2
-        if ax.hi_open:
-            z2 |= i >= ax.n_fine - w2
-        i_pad = np.arange(-gr, ax.n_fine + gr)
-        bad = (i_pad < 0) & ax.lo_open | (i_pad >= ax.n_fine) & ax.hi_open
-        bad[gr : gr + ax.n_fine] |= z2
+        z2, ok = zone2_and_restricted(w, ax.n_fine, w2, gr, ax.lo_open, ax.hi_open)
         return AxisTransfer(
             _transfer(x_p, c_nodes),
             _transfer(x_p, c_nodes, POSITIVE_TRANSFER_KERNEL),
             w,
             _transfer(nodes, x, POSITIVE_TRANSFER_KERNEL),
             z2,
-            ~np.any((w != 0.0) & bad[None, :], axis=1),
+            ok,
         )
+
+
+def zone2_and_restricted(
+    w: np.ndarray, n_fine: int, w2: int, gr: int, lo_open: bool, hi_open: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Along one axis of a block with restriction weights `w` (count, n_fine + 2 gr): the fine zone 2 (the cells
+    within `w2` of an open side) and the coarse cells whose restriction stencil reaches neither zone 2 nor an open
+    side's ghosts."""
+    i = np.arange(n_fine)
+    z2 = (lo_open & (i < w2)) | (hi_open & (i >= n_fine - w2))
+    i_pad = np.arange(-gr, n_fine + gr)
+    bad = (i_pad < 0) & lo_open | (i_pad >= n_fine) & hi_open
+    bad[gr : gr + n_fine] |= z2
+    return z2, ~np.any((w != 0.0) & bad[None, :], axis=1)
 
 
 def _transfer(x: np.ndarray, nodes: np.ndarray, kernel=TRANSFER_KERNEL) -> np.ndarray:
@@ -552,27 +558,27 @@ def refine_geometry(geo: AbstractGeometry, axes: tuple[AxisBlock, ...]) -> Abstr
 
 
 def block_cells(
-    extent: tuple[float, ...], box: tuple[tuple[float, float, int], ...], disc: bool
+    extent: tuple[float, ...], box: tuple[tuple[float, float, int], ...], disc: bool, key: str = "refinement.extent"
 ) -> tuple[tuple[int, int], ...]:
     """The fine block as (start, stop) coarse cells per axis, from its physical extent and the grid's (lo, hi, n)
     per axis: on a box (lo_0, hi_0, lo_1, hi_1, ...), on a disc (polar, radial: axis 0 only) the radius (R_f,).
-    Raises ValueError naming `refinement.extent` where the block leaves the domain or an edge is off a coarse
+    Raises ValueError naming `key` where the block leaves the domain or an edge is off a coarse
     face. Plain numbers, so the config checks a block with the same rule as the solver builds it."""
     if disc:
         if len(extent) != 1:
-            raise InputError(f"refinement.extent: give the block radius R_f (one number), got {list(extent)}")
+            raise InputError(f"{key}: give the block radius R_f (one number), got {list(extent)}")
         spans = [(0.0, extent[0])]
         box = box[:1]
     else:
         if len(extent) != 2 * len(box):
-            raise InputError(f"refinement.extent: give lo, hi per axis ({2 * len(box)} numbers), got {list(extent)}")
+            raise InputError(f"{key}: give lo, hi per axis ({2 * len(box)} numbers), got {list(extent)}")
         spans = [(extent[2 * a], extent[2 * a + 1]) for a in range(len(box))]
     cells = []
     for a, ((b0, b1), (lo, hi, n)) in enumerate(zip(spans, box, strict=True)):
         if not (lo <= b0 < b1 <= hi):
-            raise InputError(f"refinement.extent: axis {a}: block [{b0}, {b1}] is not inside the domain [{lo}, {hi}]")
+            raise InputError(f"{key}: axis {a}: block [{b0}, {b1}] is not inside the domain [{lo}, {hi}]")
         scale = n / (hi - lo)
-        cells.append((_snap((b0 - lo) * scale, "lo", a), _snap((b1 - lo) * scale, "hi", a)))
+        cells.append((_snap((b0 - lo) * scale, "lo", a, key), _snap((b1 - lo) * scale, "hi", a, key)))
     return tuple(cells)
 
 
@@ -584,9 +590,9 @@ def block_axes(geo: AbstractGeometry, extent: tuple[float, ...], ratio: int) -> 
     return tuple(AxisBlock(*span) for span in geo.block_spans(cells, ratio))
 
 
-def _snap(x: float, side: str, axis: int) -> int:
-    """A block edge must be a coarse cell face."""
+def _snap(x: float, side: str, axis: int, key: str) -> int:
+    """A block edge must be a coarse cell face (`key`: the config key that gave it)."""
     k = round(x)
     if not math.isclose(x, k, abs_tol=1e-9):
-        raise InputError(f"refinement.extent: axis {axis} {side} edge is not on a coarse cell face ({x:.6g} cells)")
+        raise InputError(f"{key}: axis {axis} {side} edge is not on a coarse cell face ({x:.6g} cells)")
     return int(k)

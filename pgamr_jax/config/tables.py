@@ -414,9 +414,9 @@ class RefinementConfig:
             raise ConfigError("refinement.across: only on cartesian grids of 2 or 3 dimensions")
         box = geo.block_box
         try:
-            cells = block_cells((box[0][0], box[0][1], *self.across), box, disc=False)
+            cells = block_cells((box[0][0], box[0][1], *self.across), box, disc=False, key="refinement.across")
         except ValueError as exc:
-            raise ConfigError(str(exc).replace("refinement.extent", "refinement.across")) from None
+            raise ConfigError(exc) from None
         return cells[1:]
 
 
