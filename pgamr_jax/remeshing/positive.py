@@ -40,11 +40,12 @@ import itertools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, Float
 
 from ..operators import component_sum
 from .kernels import AbstractKernel, CubicBSpline, MPrime4
-from .linear import linear_call, linear_in_second
+from .linear import linear_call
 from .plain import AbstractRemesher, computed_apart, pad_grid, remesh, shift, symmetric_sum, window
 from .repair import DONOR_RADIUS, REPAIR_RADIUS, repair_particles
 
@@ -100,9 +101,12 @@ def _shift_terms(w: Array, q: Array) -> Array:
 def shifted_sum(weights: tuple[Array, ...], starts: tuple[int, ...], q: Array, combine) -> Array:
     """combine({key: shift(prod_b weights[b][key_b - starts[b]] * q, key)}) over the keys of the weights' shifts.
 
-    Its derivatives are gathers (static windows of the once-padded cotangent), not the transposes of the shifts:
-    in q its transpose is sum_key W_key(j) ct[j + key]; in the weights of axis b, that gather times q summed over
-    the stacked fields, per shift of axis b. The value is the sum of the same products in the same order.
+    Its tangent is one sum over the keys of shift(W_key q_dot + W_key_dot q, key), W_key_dot the product rule's
+    sum over the axes whose weights move: one pass over the shifts for every input that moves, not one each.
+    Its transpose gathers (static windows of the once-padded cotangent, not the transposes of the shifts): in q,
+    sum_key W_key(j) ct[j + key]; in the weights of axis b, per shift of axis b, the other axes' weights times
+    that gather times q summed over the stacked fields. The value is the sum of the same products in the same
+    order.
     """
     ndim = len(weights)
     lead = q.ndim - ndim
@@ -124,40 +128,62 @@ def shifted_sum(weights: tuple[Array, ...], starts: tuple[int, ...], q: Array, c
         ct_pad = pad_grid(ct, radius, lead)
         return {key: window(ct_pad, tuple(-k for k in key), lead, radius) for key in keys}
 
-    def transposed(ws, ct):
-        g = gathered(ct)
-        return functools.reduce(jnp.add, [weight(ws, key) * g[key] for key in keys])
+    def tangent_of(with_x: bool, moving: tuple[int, ...]):
+        """The tangent, linear in (q_dot if with_x, then the weights' tangents of the axes `moving`), and its
+        transpose."""
 
-    def in_weights(b):
-        def lin(res, wb_dot):
+        def lin(res, dots):
             ws, x = res
-            terms = []
+            w_dot = dict(zip(moving, dots[int(with_x) :], strict=True))
+            terms = {}
             for key in keys:
-                w = weight(ws, key, skip=b)
-                wk = wb_dot[key[b] - starts[b]]
-                terms.append(shift((wk if w is None else wk * w) * x, key, lead))
-            return functools.reduce(jnp.add, terms)
+                dw = None
+                for b in moving:
+                    w, wk = weight(ws, key, skip=b), w_dot[b][key[b] - starts[b]]
+                    part = wk if w is None else wk * w
+                    dw = part if dw is None else dw + part
+                term = None if dw is None else dw * x
+                if with_x:
+                    term = weight(ws, key) * dots[0] if term is None else weight(ws, key) * dots[0] + term
+                terms[key] = shift(term, key, lead)
+            return combine(terms)
 
         def lin_t(res, ct):
             ws, x = res
             g = gathered(ct)
-            rows: list[list[Array]] = [[] for _ in range(ws[b].shape[0])]
-            for key in keys:
-                term = x * g[key]
-                term = jnp.sum(term, axis=tuple(range(lead))) if lead else term
-                w = weight(ws, key, skip=b)
-                rows[key[b] - starts[b]].append(term if w is None else w * term)
-            return jnp.stack([functools.reduce(jnp.add, row) for row in rows])
+            out = []
+            if with_x:
+                out.append(functools.reduce(jnp.add, [weight(ws, key) * g[key] for key in keys]))
+            if moving:
+                by_key = {key: jnp.sum(x * g[key], axis=tuple(range(lead))) if lead else x * g[key] for key in keys}
+            for b in moving:
+                rows: list[list[Array]] = [[] for _ in range(ws[b].shape[0])]
+                for key in keys:
+                    w = weight(ws, key, skip=b)
+                    rows[key[b] - starts[b]].append(by_key[key] if w is None else w * by_key[key])
+                out.append(jnp.stack([functools.reduce(jnp.add, row) for row in rows]))
+            return tuple(out)
 
         return lin, lin_t
 
-    def add_weights(ws, x, ws_dot, t):
-        for b in range(ndim):
-            lin, lin_t = in_weights(b)
-            t = t + linear_call(lin, lin_t, (ws, x), ws_dot[b])
-        return t
+    @jax.custom_jvp
+    def summed(ws, x):
+        return forward(ws, x)
 
-    return linear_in_second(forward, transposed, add_weights)(tuple(weights), q)
+    def summed_jvp(primals, tangents):
+        ws, x = primals
+        ws_dot, x_dot = tangents
+        out = summed(ws, x)
+        with_x = not isinstance(x_dot, SymbolicZero)
+        moving = tuple(b for b in range(ndim) if not isinstance(ws_dot[b], SymbolicZero))
+        if not (with_x or moving):
+            return out, jnp.zeros_like(out)
+        lin, lin_t = tangent_of(with_x, moving)
+        dots = ((x_dot,) if with_x else ()) + tuple(ws_dot[b] for b in moving)
+        return out, linear_call(lin, lin_t, (ws, x), dots)
+
+    summed.defjvp(summed_jvp, symbolic_zeros=True)
+    return summed(tuple(weights), q)
 
 
 def _weights(lam: Array, kernel: AbstractKernel, base: Base) -> tuple[Array, Array]:
@@ -353,11 +379,19 @@ def positive_remesh(
         bounds = (lo, hi) if volumes is None else (lo * volumes, hi * volumes)
     for a, phi in enumerate(fluxes):
         ax = 1 + a
-        k_left, k_right = factors[a]
-        left = admissible_fraction(low, -k_left * phi, n_mom, bounds)
-        rb = None if bounds is None else (shift(bounds[0], (-1,), a), shift(bounds[1], (-1,), a))
-        right = admissible_fraction(shift(low, (-1,), ax), k_right * phi, n_mom, rb)
-        div = _face_divergence(jnp.minimum(left, right) * phi, ax)
+
+        def limited(low, phi, factors, bounds, a=a, ax=ax):
+            k_left, k_right = factors
+            left = admissible_fraction(low, -k_left * phi, n_mom, bounds)
+            rb = None if bounds is None else (shift(bounds[0], (-1,), a), shift(bounds[1], (-1,), a))
+            right = admissible_fraction(shift(low, (-1,), ax), k_right * phi, n_mom, rb)
+            return jnp.minimum(left, right) * phi
+
+        # Computed apart on 2D grids: the divergence reads the limited flux at two offsets, and XLA would fuse the
+        # fractions (and, under jax.jvp or jax.vjp, their derivatives) into each read. A 1D row is short enough
+        # that fusing costs nothing measurable, and the 1D results keep the bits they had.
+        args = (low, phi, factors[a], bounds)
+        div = _face_divergence(computed_apart(limited, *args) if ndim > 1 else limited(*args), ax)
         correction = div if correction is None else correction + div
     return low - correction
 
