@@ -179,13 +179,22 @@ def density_metric(problem: Problem, kind: str = "l1_rho", target: list[np.ndarr
 
 
 def problem_loss(
-    problem: Problem, kind: str = "l1_rho", segment: int | None = None, target: list[np.ndarray] | None = None
+    problem: Problem,
+    kind: str = "l1_rho",
+    segment: int | None = None,
+    target: list[np.ndarray] | None = None,
+    derivatives: str = "reverse",
 ) -> RunLoss:
     """loss(params) -> (scalar, carry) for a built problem (fixed dt or CFL). `segment`: keep as many states as
     checkpointed segments of that many steps would (`gradients.segment_checkpoints`). A CFL run's step count is
     not known before it runs: it is taken as twice the steps of the first step's dt (flows speed up; the
     checkpoints only set how much reverse mode recomputes, never the result). `target` is the reference density of
-    kind "reference" (`reference_target`)."""
+    kind "reference" (`reference_target`). With `derivatives = "forward"` the loss runs the production loop
+    (`jax.jvp` goes through it, and no state is stored)."""
+    initial = PrimitiveInitial.of(problem.initial, problem.params)
+    metric = density_metric(problem, kind, target)
+    if derivatives == "forward":
+        return RunLoss(problem.solver, initial, metric, problem.time, kind="lax")
     tc = problem.time
     if tc.dt is not None:
         n_steps = tc.fixed_steps()
@@ -193,8 +202,7 @@ def problem_loss(
         first_dt = tc.cfl * float(problem.solver.stable_dt(problem.params, problem.initial))
         n_steps = min(tc.max_steps, 2 * math.ceil(tc.t_end / first_dt))
     checkpoints = segment_checkpoints(n_steps, segment) or (n_steps if tc.dt is None else None)
-    initial = PrimitiveInitial.of(problem.initial, problem.params)
-    return RunLoss(problem.solver, initial, density_metric(problem, kind, target), problem.time, checkpoints)
+    return RunLoss(problem.solver, initial, metric, problem.time, checkpoints)
 
 
 class Term(eqx.Module):
@@ -206,10 +214,12 @@ class Term(eqx.Module):
 
 
 class Objective(eqx.Module):
-    """sum_i weight_i loss_i(params_i with the calibrated values): values -> (total, (losses, ok flags))."""
+    """sum_i weight_i loss_i(params_i with the calibrated values): values -> (total, (losses, ok flags)).
+    `derivatives`: how `evaluate` differentiates it, "reverse" or "forward" (the terms' loops are built for it)."""
 
     terms: tuple[Term, ...]
     names: tuple[str, ...] = eqx.field(static=True)
+    derivatives: str = eqx.field(static=True, default="reverse")
 
     def __call__(self, values: dict):
         total = jnp.zeros((), self.terms[0].params.gamma.dtype)
@@ -247,8 +257,8 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
         if loss == "reference":
             target = reference_target(problem, reference_config(run_cfg, reference, where), where)
         problems.append(problem)
-        terms.append(Term(problem_loss(problem, loss, segment, target), problem.params, weight))
-    return Objective(tuple(terms), cal.params), start, problems
+        terms.append(Term(problem_loss(problem, loss, segment, target, cal.derivatives), problem.params, weight))
+    return Objective(tuple(terms), cal.params, cal.derivatives), start, problems
 
 
 @dataclasses.dataclass
@@ -292,7 +302,17 @@ def _optimizer(name: str, lr: float) -> optax.GradientTransformation:
 
 @eqx.filter_jit
 def evaluate(objective: Objective, values: dict):
-    """(total, (run losses, ok flags), gradient w.r.t. the coefficients), compiled once per objective."""
+    """(total, (run losses, ok flags), gradient w.r.t. the coefficients), compiled once per objective: by one
+    backward pass, or (`objective.derivatives == "forward"`) by a batch of tangents, one per coefficient, carried
+    along the primal run (`jax.jacfwd`: the primal is computed once)."""
+    if objective.derivatives == "forward":
+
+        def with_value(v):
+            total, aux = objective(v)
+            return total, (total, aux)
+
+        grad, (total, aux) = jax.jacfwd(with_value, has_aux=True)(values)
+        return total, aux, grad
     (total, aux), grad = eqx.filter_value_and_grad(lambda v: objective(v), has_aux=True)(values)
     return total, aux, grad
 

@@ -117,6 +117,30 @@ def _case(name):
     return values, eqx.filter_jit(f), eqx.filter_jit(jax.value_and_grad(f))
 
 
+def test_forward_mode_through_two_levels_matches_central_differences():
+    """`calibrate.derivatives = "forward"` through the two-level run: the tangent along c_q + g2, carried through
+    the production loop, against the central difference of the loss along that direction (1e-5, as the reverse
+    gradients below)."""
+    values, f, _ = _case("two_level")
+    preset, overrides = SMALL["two_level"]
+    problem = build(load_config(preset, overrides))
+    tangent_loss = problem_loss(problem, derivatives="forward")
+    direction = {n: 1.0 if n in CHECKED else 0.0 for n in NAMES}
+
+    @eqx.filter_jit
+    def along(v):
+        tangent = {n: jnp.asarray(direction[n], jnp.asarray(v[n]).dtype) for n in NAMES}
+        return jax.jvp(lambda v: tangent_loss(with_values(problem.params, v))[0], (v,), (tangent,))
+
+    value, slope = along(values)
+    assert float(value) == pytest.approx(float(f(values)), rel=1e-12)
+    up = {n: values[n] + H * direction[n] for n in NAMES}
+    down = {n: values[n] - H * direction[n] for n in NAMES}
+    fd = (float(f(up)) - float(f(down))) / (2 * H)
+    assert fd != 0.0
+    assert float(slope) == pytest.approx(fd, rel=1e-5)
+
+
 @pytest.mark.parametrize("name", list(SMALL))
 def test_gradient_matches_central_differences(name):
     values, f, vg = _case(name)

@@ -54,6 +54,7 @@ def test_calibrate_table_round_trips_and_validates():
         "calibrate.also=[{weight = 1.0}]": "calibrate.also[0].config",
         "calibrate.also=[{config = 'sod', weight = -1.0}]": "calibrate.also[0].weight",
         "calibrate.step=1": "calibrate.step",
+        "calibrate.derivatives='backward'": "calibrate.derivatives",
     }
     for override, key in bad.items():
         with pytest.raises(ConfigError) as err:
@@ -78,6 +79,29 @@ def test_objective_sums_its_weighted_runs_and_the_loop_lowers_it():
     assert history.loss[history.best] < history.loss[0]
     assert history.values[0]["g1"] == pytest.approx(0.01)  # the floor of the softplus start
     assert all(v[n] > 0.0 for v in history.values for n in start)
+
+
+@pytest.mark.parametrize("time_step", ["time.dt=0.004", "time.cfl=0.4"], ids=["fixed_dt", "cfl"])
+def test_forward_and_reverse_derivatives_agree(time_step):
+    """`calibrate.derivatives = "forward"` (a tangent per coefficient through the production loop) gives the
+    reverse mode's value and gradient: the same derivative, summed in another order (measured within 1e-13 of
+    each other; 1e-10 leaves room for the order of the sums only). c_l = 0.5 and g1 = g2 = 0.01, so that every
+    coefficient acts."""
+    overrides = ["grid.n=[64]", time_step, "viscosity.g1=0.01", "viscosity.g2=0.01"]
+    results = {}
+    for mode in ("reverse", "forward"):
+        objective, start, _ = build_objective(
+            load_config("calibrate_sod", [*overrides, f"calibrate.derivatives={mode!r}"])
+        )
+        assert objective.derivatives == mode
+        total, (_, ok), grad = evaluate(objective, {n: jnp.asarray(v, jnp.float64) for n, v in start.items()})
+        assert bool(jnp.all(ok))
+        results[mode] = (float(total), {n: float(grad[n]) for n in start})
+    (v_rev, g_rev), (v_fwd, g_fwd) = results["reverse"], results["forward"]
+    assert v_fwd == pytest.approx(v_rev, rel=1e-12)
+    for n in g_rev:
+        assert g_rev[n] != 0.0, n
+        assert g_fwd[n] == pytest.approx(g_rev[n], rel=1e-10), n
 
 
 def _calibrate(out, overrides):

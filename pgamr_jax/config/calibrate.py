@@ -18,7 +18,9 @@ Keys (defaults)::
                                 without config, this run's own resolved config with the ``set`` overrides
     weight        = 1.0         weight of this config's run in the loss
     floor         = 1e-3        smallest start value of a coefficient (softplus cannot reach 0)
-    segment       = 0           checkpoint segment length of the time loop; 0: every step
+    segment       = 0           checkpoint segment length of the time loop (reverse mode); 0: every step
+    derivatives   = "reverse"   "reverse" (one backward pass through a checkpointed loop) or "forward" (one
+                                tangent per calibrated coefficient, through the production loop)
     also          = []          further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"],
                                 loss = (this table's), reference = {...}}]
 
@@ -40,6 +42,7 @@ FREE_PARAMS: tuple[str, ...] = ("c_q", "c_l", "g1", "g2", "c_4", "gamma")
 
 LOSSES: tuple[str, ...] = ("l1_rho", "rel_l1_rho", "reference")
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd")
+DERIVATIVES: tuple[str, ...] = ("reverse", "forward")
 
 
 @dataclass(frozen=True)
@@ -128,7 +131,11 @@ class CalibrateConfig:
     floor: float = 1e-3
     """smallest start value of a coefficient (softplus cannot reach 0), > 0"""
     segment: int = 0
-    """checkpoint segment length of the time loop; 0: every step"""
+    """checkpoint segment length of the time loop (reverse mode); 0: every step"""
+    derivatives: str = "reverse"
+    """reverse (a backward pass through the checkpointed loop: its cost does not grow with the number of
+    coefficients) or forward (a tangent per coefficient through the production loop: no stored states, a shorter
+    compile; cheaper for a few coefficients on programs whose backward pass is costly)"""
     also: tuple[AlsoRun, ...] = ()
     """further runs: [{config = "NAME or PATH", weight = 1.0, set = ["KEY=VALUE"], loss, reference}] (loss: this
     table's unless given)"""
@@ -146,6 +153,7 @@ class CalibrateConfig:
             "weight",
             "floor",
             "segment",
+            "derivatives",
             "also",
         ]
         no_unknown(table, "calibrate", names)
@@ -170,8 +178,18 @@ class CalibrateConfig:
             weight=real(gt=0)("calibrate.weight", table.get("weight", d.weight)),
             floor=real(gt=0)("calibrate.floor", table.get("floor", d.floor)),
             segment=integer(ge=0)("calibrate.segment", table.get("segment", d.segment)),
+            derivatives=choice(DERIVATIVES)("calibrate.derivatives", table.get("derivatives", d.derivatives)),
             also=tuple(AlsoRun.parse(f"calibrate.also[{i}]", a, loss) for i, a in enumerate(also)),
         )
 
 
-__all__ = ["FREE_PARAMS", "LOSSES", "OPTIMIZERS", "AlsoRun", "CalibrateConfig", "ConfigError", "ReferenceRun"]
+__all__ = [
+    "DERIVATIVES",
+    "FREE_PARAMS",
+    "LOSSES",
+    "OPTIMIZERS",
+    "AlsoRun",
+    "CalibrateConfig",
+    "ConfigError",
+    "ReferenceRun",
+]

@@ -242,10 +242,22 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
     process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program."""
     problem = build(load_config("calibrate_noh_paper", list(overrides)))
     loss = problem_loss(problem, problem.cfg.calibrate.loss)
+    tangents = problem_loss(problem, problem.cfg.calibrate.loss, derivatives="forward")
+    names = problem.cfg.calibrate.params
     carry0 = Carry.start(problem.initial)
+
+    def forward_mode(p):  # value and gradient in the calibrated coefficients, one tangent each
+        def f(v):
+            value = tangents(with_values(p, v))[0]
+            return value, value
+
+        grad, value = jax.jacfwd(f, has_aux=True)({n: getattr(p, n) for n in names})
+        return value, grad
+
     fns = {
         "forward_production": jax.jit(lambda p: advance(problem.solver, p, carry0, problem.time)),
         "value_and_grad": jax.jit(jax.value_and_grad(lambda p: loss(p)[0])),
+        "value_and_grad_forward_mode": jax.jit(forward_mode),
     }
     out: dict = {"config": "calibrate_noh_paper", "overrides": list(overrides), "programs": {}}
     compiled = {}
@@ -264,10 +276,20 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
     fwd, vg = out["programs"]["forward_production"], out["programs"]["value_and_grad"]
     out["time_ratio"] = vg["wall_s_min"] / fwd["wall_s_min"]
     out["xla_memory_ratio"] = vg["xla_total_bytes"] / fwd["xla_total_bytes"]
+    fm = out["programs"]["value_and_grad_forward_mode"]
+    out["forward_mode_time_ratio"] = fm["wall_s_min"] / fwd["wall_s_min"]
+    out["forward_mode_xla_memory_ratio"] = fm["xla_total_bytes"] / fwd["xla_total_bytes"]
+    rev_grad = compiled["value_and_grad"](problem.params)[1]
+    fm_grad = compiled["value_and_grad_forward_mode"](problem.params)[1]
+    out["forward_vs_reverse_rel"] = {
+        n: abs(float(fm_grad[n]) - float(getattr(rev_grad, n))) / abs(float(getattr(rev_grad, n))) for n in names
+    }
     print(
         f"  calibrate_noh_paper {' '.join(overrides)}: forward {fwd['wall_s_min']:.2f} s (compile "
         f"{fwd['compile_s']:.0f} s), value and gradient {vg['wall_s_min']:.2f} s (compile {vg['compile_s']:.0f} s): "
-        f"{out['time_ratio']:.1f}x; XLA buffers {out['xla_memory_ratio']:.1f}x"
+        f"{out['time_ratio']:.1f}x; XLA buffers {out['xla_memory_ratio']:.1f}x; forward mode "
+        f"{fm['wall_s_min']:.2f} s (compile {fm['compile_s']:.0f} s): {out['forward_mode_time_ratio']:.1f}x, "
+        f"XLA buffers {out['forward_mode_xla_memory_ratio']:.1f}x"
     )
     return out
 
