@@ -236,10 +236,11 @@ def polar_gradient() -> dict:
     return out
 
 
-def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
+def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bool = True) -> dict:
     """The paper's two-level run as `pgamr calibrate calibrate_noh_paper` differentiates it (150 coarse steps, fixed
     dt, every step a checkpoint): one value-and-gradient against the production forward, compiled and timed in one
-    process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program."""
+    process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program; forward mode too, and
+    without `reverse` only the forward and forward mode."""
     problem = build(load_config("calibrate_noh_paper", list(overrides)))
     loss = problem_loss(problem, problem.cfg.calibrate.loss)
     tangents = problem_loss(problem, problem.cfg.calibrate.loss, derivatives="forward")
@@ -259,6 +260,8 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
         "value_and_grad": jax.jit(jax.value_and_grad(lambda p: loss(p)[0])),
         "value_and_grad_forward_mode": jax.jit(forward_mode),
     }
+    if not reverse:
+        del fns["value_and_grad"]
     out: dict = {"config": "calibrate_noh_paper", "overrides": list(overrides), "programs": {}}
     compiled = {}
     for name, fn in fns.items():
@@ -273,23 +276,28 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2) -> dict:
     times = _interleaved_times({name: lambda c=c: c(problem.params) for name, c in compiled.items()}, rounds)
     for name, row in out["programs"].items():
         row["wall_s_min"] = min(times[name])
-    fwd, vg = out["programs"]["forward_production"], out["programs"]["value_and_grad"]
-    out["time_ratio"] = vg["wall_s_min"] / fwd["wall_s_min"]
-    out["xla_memory_ratio"] = vg["xla_total_bytes"] / fwd["xla_total_bytes"]
-    fm = out["programs"]["value_and_grad_forward_mode"]
+    fwd, fm = out["programs"]["forward_production"], out["programs"]["value_and_grad_forward_mode"]
     out["forward_mode_time_ratio"] = fm["wall_s_min"] / fwd["wall_s_min"]
     out["forward_mode_xla_memory_ratio"] = fm["xla_total_bytes"] / fwd["xla_total_bytes"]
+    summary = (
+        f"  calibrate_noh_paper {' '.join(overrides)}: forward {fwd['wall_s_min']:.2f} s (compile "
+        f"{fwd['compile_s']:.0f} s); forward mode {fm['wall_s_min']:.2f} s (compile {fm['compile_s']:.0f} s): "
+        f"{out['forward_mode_time_ratio']:.1f}x, XLA buffers {out['forward_mode_xla_memory_ratio']:.1f}x"
+    )
+    if not reverse:
+        print(summary)
+        return out
+    vg = out["programs"]["value_and_grad"]
+    out["time_ratio"] = vg["wall_s_min"] / fwd["wall_s_min"]
+    out["xla_memory_ratio"] = vg["xla_total_bytes"] / fwd["xla_total_bytes"]
     rev_grad = compiled["value_and_grad"](problem.params)[1]
     fm_grad = compiled["value_and_grad_forward_mode"](problem.params)[1]
     out["forward_vs_reverse_rel"] = {
         n: abs(float(fm_grad[n]) - float(getattr(rev_grad, n))) / abs(float(getattr(rev_grad, n))) for n in names
     }
     print(
-        f"  calibrate_noh_paper {' '.join(overrides)}: forward {fwd['wall_s_min']:.2f} s (compile "
-        f"{fwd['compile_s']:.0f} s), value and gradient {vg['wall_s_min']:.2f} s (compile {vg['compile_s']:.0f} s): "
-        f"{out['time_ratio']:.1f}x; XLA buffers {out['xla_memory_ratio']:.1f}x; forward mode "
-        f"{fm['wall_s_min']:.2f} s (compile {fm['compile_s']:.0f} s): {out['forward_mode_time_ratio']:.1f}x, "
-        f"XLA buffers {out['forward_mode_xla_memory_ratio']:.1f}x"
+        f"{summary}; reverse {vg['wall_s_min']:.2f} s (compile {vg['compile_s']:.0f} s): {out['time_ratio']:.1f}x, "
+        f"XLA buffers {out['xla_memory_ratio']:.1f}x"
     )
     return out
 
@@ -418,6 +426,7 @@ SECTIONS = {
     "polar_step_vjp": polar_step_vjp,
     "paper_gradient": paper_gradient,
     "paper_gradient_20_steps": lambda: paper_gradient(("time.t_end=0.08",)),
+    "paper_gradient_forward_mode": lambda: paper_gradient(rounds=1, reverse=False),
 }
 
 
