@@ -214,12 +214,16 @@ class Term(eqx.Module):
 
 
 class Objective(eqx.Module):
-    """sum_i weight_i loss_i(params_i with the calibrated values): values -> (total, (losses, ok flags)).
-    `derivatives`: how `evaluate` differentiates it, "reverse" or "forward" (the terms' loops are built for it)."""
+    """sum_i weight_i loss_i(params_i with the calibrated values): values -> (total, (losses, ok flags))."""
 
     terms: tuple[Term, ...]
     names: tuple[str, ...] = eqx.field(static=True)
-    derivatives: str = eqx.field(static=True, default="reverse")
+
+    @property
+    def derivatives(self) -> str:
+        """How `evaluate` differentiates it: "forward" where every run's loop is the plain one (`jax.jvp` goes
+        through it, reverse mode does not), else "reverse"."""
+        return "forward" if all(term.loss.kind == "lax" for term in self.terms) else "reverse"
 
     def __call__(self, values: dict):
         total = jnp.zeros((), self.terms[0].params.gamma.dtype)
@@ -258,7 +262,7 @@ def build_objective(cfg: Config) -> tuple[Objective, dict[str, float], list[Prob
             target = reference_target(problem, reference_config(run_cfg, reference, where), where)
         problems.append(problem)
         terms.append(Term(problem_loss(problem, loss, segment, target, cal.derivatives), problem.params, weight))
-    return Objective(tuple(terms), cal.params, cal.derivatives), start, problems
+    return Objective(tuple(terms), cal.params), start, problems
 
 
 @dataclasses.dataclass
@@ -306,15 +310,21 @@ def evaluate(objective: Objective, values: dict):
     backward pass, or (`objective.derivatives == "forward"`) by a batch of tangents, one per coefficient, carried
     along the primal run (`jax.jacfwd`: the primal is computed once)."""
     if objective.derivatives == "forward":
-
-        def with_value(v):
-            total, aux = objective(v)
-            return total, (total, aux)
-
-        grad, (total, aux) = jax.jacfwd(with_value, has_aux=True)(values)
-        return total, aux, grad
+        return value_and_jacfwd(objective, values)
     (total, aux), grad = eqx.filter_value_and_grad(lambda v: objective(v), has_aux=True)(values)
     return total, aux, grad
+
+
+def value_and_jacfwd(fn: Callable, values: dict):
+    """(value, aux, gradient) of a scalar fn(values) -> (value, aux) in forward mode: a batch of tangents, one per
+    entry of `values`, carried along one primal evaluation (`jax.jacfwd`)."""
+
+    def with_value(v):
+        value, aux = fn(v)
+        return value, (value, aux)
+
+    grad, (value, aux) = jax.jacfwd(with_value, has_aux=True)(values)
+    return value, aux, grad
 
 
 def calibrate(

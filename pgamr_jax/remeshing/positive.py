@@ -142,10 +142,8 @@ def shifted_sum(weights: tuple[Array, ...], starts: tuple[int, ...], q: Array, c
                     w, wk = weight(ws, key, skip=b), w_dot[b][key[b] - starts[b]]
                     part = wk if w is None else wk * w
                     dw = part if dw is None else dw + part
-                term = None if dw is None else dw * x
-                if with_x:
-                    term = weight(ws, key) * dots[0] if term is None else weight(ws, key) * dots[0] + term
-                terms[key] = shift(term, key, lead)
+                parts = ([weight(ws, key) * dots[0]] if with_x else []) + ([] if dw is None else [dw * x])
+                terms[key] = shift(functools.reduce(jnp.add, parts), key, lead)
             return combine(terms)
 
         def lin_t(res, ct):

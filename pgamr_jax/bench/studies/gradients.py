@@ -44,7 +44,7 @@ import jax.numpy as jnp  # noqa: E402
 
 from pgamr_jax import load_config, run  # noqa: E402
 from pgamr_jax.bench.studies import RESULTS  # noqa: E402
-from pgamr_jax.calibrate import problem_loss, run_calibration, with_values  # noqa: E402
+from pgamr_jax.calibrate import problem_loss, run_calibration, value_and_jacfwd, with_values  # noqa: E402
 from pgamr_jax.driver import Carry, advance  # noqa: E402
 from pgamr_jax.gradients import sqrt_checkpoints  # noqa: E402
 from pgamr_jax.remeshing import plain, positive  # noqa: E402
@@ -248,11 +248,7 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bo
     carry0 = Carry.start(problem.initial)
 
     def forward_mode(p):  # value and gradient in the calibrated coefficients, one tangent each
-        def f(v):
-            value = tangents(with_values(p, v))[0]
-            return value, value
-
-        grad, value = jax.jacfwd(f, has_aux=True)({n: getattr(p, n) for n in names})
+        value, _, grad = value_and_jacfwd(lambda v: tangents(with_values(p, v)), {n: getattr(p, n) for n in names})
         return value, grad
 
     fns = {
