@@ -4,9 +4,11 @@
 transposes it by calling `f_t(res, ct)` instead of transposing f's operations one by one: the remesh and the
 interpolation use it to be each other's transpose. JAX gives the primitive no batching rule, so `jax.vmap` of
 anything that calls it (and `jax.jacfwd`, which is a vmap of `jax.jvp`) fails. The rule registered here batches it
-as a linear call again: every operand is moved (or broadcast) to a leading batch axis, the map is batched with all
-operands batched, and its transpose with its own constants unbatched and the residuals and cotangents batched, so
-that a batched map still transposes with the hand-written transpose.
+as a linear call again, with the batch axis in front: the constants and residuals keep their own batching (under
+jacfwd the residuals are the unbatched primal values, which the batched map then reads once, not as broadcast
+copies), every linear input is batched, and the transpose is batched with its own constants unbatched, the
+residuals as in the map and the cotangents batched, so that a batched map still transposes with the hand-written
+transpose.
 
 It reaches into JAX's internals (`jax._src`): the primitive and the batching interpreter. The project pins the JAX
 versions it is tested with; `tests/remeshing/test_linear.py` checks vmap, jacfwd, and vmap of gradients against the
@@ -54,14 +56,23 @@ def _batched_linear_call(axis_data, args, dims, *, callee, transpose_thunk, num_
             num_res=num_res,
         )
         return out, [None] * len(out)
-    args = [batching.bdim_at_front(x, d, axis_data.size) for x, d in zip(args, dims, strict=True)]
-    batched_callee, _ = batching.batch_jaxpr(callee, axis_data, [True] * len(args), instantiate=True)
+    n_fixed = num_callee_consts + num_res
+    # constants and residuals keep their own batching (under jacfwd the residuals are the unbatched primal values,
+    # so the batched map reads them once rather than as broadcast copies); every linear input is batched, so that
+    # the transpose's cotangents, batched, match them
+    in_batched = [d is not None for d in dims[:n_fixed]] + [True] * (len(args) - n_fixed)
+    args = [
+        batching.bdim_at_front(x, d, axis_data.size) if batched else x
+        for x, d, batched in zip(args, dims, in_batched, strict=True)
+    ]
+    batched_callee, _ = batching.batch_jaxpr(callee, axis_data, in_batched, instantiate=True)
 
     @functools.cache
     def batched_transpose():
         transpose, consts = transpose_thunk()
-        in_batched = [False] * len(consts) + [True] * (len(transpose.in_avals) - len(consts))
-        return batching.batch_jaxpr(transpose, axis_data, in_batched, instantiate=True)[0], consts
+        n_ct = len(transpose.in_avals) - len(consts) - num_res
+        flags = [False] * len(consts) + in_batched[num_callee_consts:n_fixed] + [True] * n_ct
+        return batching.batch_jaxpr(transpose, axis_data, flags, instantiate=True)[0], consts
 
     out = linear_call_p.bind(
         *args,
