@@ -152,15 +152,21 @@ def cost(rounds: int = 5) -> dict:
     return out
 
 
-def _peak_rss(program: str) -> int:
-    """Peak RSS (bytes) of a fresh process that compiles and runs one program once."""
-    cmd = ["/usr/bin/time", "-v", sys.executable, __file__, "--rss-child", program]
+def _peak_rss(program: str | dict) -> int:
+    """Peak RSS (bytes) of a fresh process that compiles and runs one program once: a `_programs` name of the
+    radial calibration, or {"paper": overrides, "program": name} of `_paper_programs`."""
+    cmd = ["/usr/bin/time", "-v", sys.executable, __file__, "--rss-child", json.dumps(program)]
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}  # this checkout's package
     res = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
     return int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", res.stderr).group(1)) * 1024
 
 
-def _rss_child(program: str) -> None:
+def _rss_child(spec: str) -> None:
+    program = json.loads(spec)
+    if isinstance(program, dict):
+        problem, fns = _paper_programs(tuple(program["paper"]))
+        jax.block_until_ready(fns[program["program"]](problem.params))
+        return
     problem = build(load_config("calibrate_noh_radial"))
     jax.block_until_ready(_programs(problem)[program](problem.params))
 
@@ -236,11 +242,9 @@ def polar_gradient() -> dict:
     return out
 
 
-def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bool = True) -> dict:
-    """The paper's two-level run as `pgamr calibrate calibrate_noh_paper` differentiates it (150 coarse steps, fixed
-    dt, every step a checkpoint): one value-and-gradient against the production forward, compiled and timed in one
-    process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program; forward mode too, and
-    without `reverse` only the forward and forward mode."""
+def _paper_programs(overrides: tuple[str, ...], reverse: bool = True) -> tuple:
+    """The paper run's problem and its compiled-to-be programs: production forward, reverse value-and-gradient
+    (with `reverse`), forward-mode value-and-gradient."""
     problem = build(load_config("calibrate_noh_paper", list(overrides)))
     loss = problem_loss(problem, problem.cfg.calibrate.loss)
     tangents = problem_loss(problem, problem.cfg.calibrate.loss, derivatives="forward")
@@ -258,6 +262,17 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bo
     }
     if not reverse:
         del fns["value_and_grad"]
+    return problem, fns
+
+
+def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bool = True, rss: bool = False) -> dict:
+    """The paper's two-level run as `pgamr calibrate calibrate_noh_paper` differentiates it (150 coarse steps, fixed
+    dt, every step a checkpoint): one value-and-gradient against the production forward, compiled and timed in one
+    process (interleaved rounds, minimum of each), with XLA's buffer sizes of each program (and with `rss` the
+    peak RSS of a fresh process that compiles and runs each once); forward mode too, and without `reverse` only
+    the forward and forward mode."""
+    problem, fns = _paper_programs(overrides, reverse)
+    names = problem.cfg.calibrate.params
     out: dict = {"config": "calibrate_noh_paper", "overrides": list(overrides), "programs": {}}
     compiled = {}
     for name, fn in fns.items():
@@ -272,13 +287,19 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bo
     times = _interleaved_times({name: lambda c=c: c(problem.params) for name, c in compiled.items()}, rounds)
     for name, row in out["programs"].items():
         row["wall_s_min"] = min(times[name])
+    if rss:
+        for name, row in out["programs"].items():
+            row["peak_rss_bytes"] = _peak_rss({"paper": list(overrides), "program": name})
     fwd, fm = out["programs"]["forward_production"], out["programs"]["value_and_grad_forward_mode"]
     out["forward_mode_time_ratio"] = fm["wall_s_min"] / fwd["wall_s_min"]
     out["forward_mode_xla_memory_ratio"] = fm["xla_total_bytes"] / fwd["xla_total_bytes"]
+    if rss:
+        out["forward_mode_rss_ratio"] = fm["peak_rss_bytes"] / fwd["peak_rss_bytes"]
     summary = (
         f"  calibrate_noh_paper {' '.join(overrides)}: forward {fwd['wall_s_min']:.2f} s (compile "
         f"{fwd['compile_s']:.0f} s); forward mode {fm['wall_s_min']:.2f} s (compile {fm['compile_s']:.0f} s): "
         f"{out['forward_mode_time_ratio']:.1f}x, XLA buffers {out['forward_mode_xla_memory_ratio']:.1f}x"
+        + (f", peak RSS {out['forward_mode_rss_ratio']:.2f}x" if rss else "")
     )
     if not reverse:
         print(summary)
@@ -422,7 +443,7 @@ SECTIONS = {
     "polar_step_vjp": polar_step_vjp,
     "paper_gradient": paper_gradient,
     "paper_gradient_20_steps": lambda: paper_gradient(("time.t_end=0.08",)),
-    "paper_gradient_forward_mode": lambda: paper_gradient(rounds=1, reverse=False),
+    "paper_gradient_forward_mode": lambda: paper_gradient(rounds=1, reverse=False, rss=True),
 }
 
 
