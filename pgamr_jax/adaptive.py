@@ -56,6 +56,7 @@ from .hierarchy import (
     _apply,
     _outer,
     _placeholder,
+    admissible_blend,
     overwritten,
     subcycle,
     zone2_and_restricted,
@@ -365,20 +366,21 @@ class AdaptiveTwoLevel(AbstractStepper):
 
     # -- the exchange --------------------------------------------------------------------------------------
 
-    def prolongate(self, params: Params, coarse: State, t, offset, positive: bool = False) -> GridFields:
-        """The coarse solution at time t interpolated (M'4; `positive`: the B-spline's weights) at the centres of
-        the window's padded fine grid."""
+    def prolongate(self, params: Params, coarse: State, t, offset) -> GridFields:
+        """The coarse solution at time t interpolated at the centres of the window's padded fine grid: M'4,
+        blended toward the B-spline's weights where M'4's negative lobes would make rho or rho e non-positive
+        (`hierarchy.admissible_blend`)."""
         fields = self.coarse.padded_fields(params, coarse, t)
         rows = self.count + 2 * self.coarse.ghost
-        mats = self.prolong_positive if positive else self.prolong
-        keep = tuple(slice(None) for _ in mats)
+        keep = tuple(slice(None) for _ in self.prolong)
 
-        def p(a, lead):
-            a = jax.lax.dynamic_slice_in_dim(a, offset, rows, lead)
-            return _apply(mats, a, lead, keep)
+        def prolonged(mats):  # field by field, as `TwoLevel.prolongate`
+            def p(a, lead):
+                return _apply(mats, jax.lax.dynamic_slice_in_dim(a, offset, rows, lead), lead, keep)
 
-        rho = p(fields.rho, 0)
-        return GridFields(rho, p(fields.mom, 1), p(fields.ener, 0), jnp.ones_like(rho))
+            return jnp.concatenate([p(fields.rho, 0)[None], p(fields.mom, 1), p(fields.ener, 0)[None]])
+
+        return admissible_blend(prolonged(self.prolong), prolonged(self.prolong_positive))
 
     def restrict_into(self, params: Params, coarse: State, fine: State, t, placement: Placement) -> State:
         """The restricted coarse rows get the fine particles remeshed onto them (M'4, toward the B-spline where
@@ -448,6 +450,12 @@ class AdaptiveTwoLevel(AbstractStepper):
         due = steps % self.every == 0
         return jax.lax.cond(due, lambda s: self.regrid(params, s, t + dt), lambda s: s, placed), info
 
+    def guarded(self, levels: PlacedLevels) -> tuple[Array | None, ...]:
+        """All coarse cells and, while the window is active, the fine level's zone 1 at its placement (zone 2 is
+        overwritten before the next sub-step; an inactive window's cells are filled anew when it activates)."""
+        pl = levels.placement
+        return None, ~self.zone2(pl) & pl.active
+
     def stable_dt(self, params: Params, levels: PlacedLevels):
         """The coarse level's limit and, while the window is active, `ratio` times the fine level's over zone 1."""
         pl = levels.placement
@@ -471,18 +479,11 @@ class AdaptiveTwoLevel(AbstractStepper):
         return ((first + last) // 2).astype(jnp.int32), jnp.any(marked)
 
     def fresh_cells(self, params: Params, coarse: State, t, offset) -> State:
-        """The window's cells from the coarse solution: M'4, blended toward the B-spline's weights where M'4's
-        negative lobes would make rho or rho e non-positive (cold gas next to a shock)."""
+        """The window's cells from the coarse solution, as `prolongate` gives it (admissible: cold gas next to a
+        shock)."""
         g = self.fine.ghost
-        d = self.fine.geometry.vector_dim
-
-        def stacked(f: GridFields):
-            return jnp.concatenate([interior(f.rho, g)[None], interior(f.mom, g, 1), interior(f.ener, g)[None]])
-
-        high = stacked(self.prolongate(params, coarse, t, offset))
-        low = stacked(self.prolongate(params, coarse, t, offset, positive=True))
-        out = low + admissible_fraction(low, high - low, d) * (high - low)
-        return State(out[0], out[1 : 1 + d], out[1 + d])
+        f = self.prolongate(params, coarse, t, offset)
+        return State(interior(f.rho, g), interior(f.mom, g, 1), interior(f.ener, g))
 
     def regrid(self, params: Params, levels: PlacedLevels, t) -> PlacedLevels:
         """The window moved to where the indicator puts it (kept where nothing is marked): the fine cells that

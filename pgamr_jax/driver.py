@@ -92,8 +92,9 @@ def levels_of(state: State | Levels) -> tuple[State, ...]:
     return (state,) if isinstance(state, State) else (state.coarse, state.fine)
 
 
-def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Array, Array]:
-    """Failure code, level and flat cell index of the first violated check (0 if none)."""
+def _first_bad(state: State | Levels, params: Params, info, guarded=None) -> tuple[Array, Array, Array]:
+    """Failure code, level and flat cell index of the first violated check (0 if none). `guarded`: per level, the
+    cells checked (a mask, or None for all; default all)."""
     zero = jnp.zeros((), jnp.int32)
     code = cell = level = zero
 
@@ -114,10 +115,18 @@ def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Arra
             i_lev = jnp.where(hit, jnp.argmax(bad.ravel()).astype(jnp.int32), i_lev)
         return c_lev, i_lev
 
-    for lev, st in reversed(list(enumerate(levels_of(state)))):
+    levels = levels_of(state)
+    guarded = (None,) * len(levels) if guarded is None else guarded
+    for lev, st in reversed(list(enumerate(levels))):
         fields = (st.rho, st.pressure(params), st.mom)
         (_, nonfinite), (_, empty), (_, negative) = checks(*fields)
-        failed = jnp.any(nonfinite | empty | negative)
+        bad = nonfinite | empty | negative
+        if guarded[lev] is not None:
+            # an unguarded cell's values are replaced before they are read: kept out of the test and the location
+            bad = bad & guarded[lev]
+            keep = jnp.broadcast_to(guarded[lev], st.rho.shape)
+            fields = (jnp.where(keep, st.rho, 1.0), jnp.where(keep, fields[1], 1.0), jnp.where(keep, st.mom, 0.0))
+        failed = jnp.any(bad)
         c_lev, i_lev = jax.lax.cond(failed, locate, lambda _: (zero, zero), fields)
         code = jnp.where(failed, c_lev, code)
         cell = jnp.where(failed, i_lev, cell)
@@ -132,7 +141,8 @@ def _first_bad(state: State | Levels, params: Params, info) -> tuple[Array, Arra
 def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, retry=False) -> Carry:
     """One step; on failure keep the old state and record the failure (only the first one counts).
 
-    `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo;
+    `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo (and
+    optionally `guarded(state)`, the cells the guard checks per level: `AbstractStepper.guarded`);
     `check(new, params, info) -> (code, level, cell)` finds the failure (default: the checks of the level states
     and of StepInfo). `retry` (a bool, possibly traced): a failure is not recorded but counted as a rejected
     try (`carry.halvings` goes up by one, the caller retries with a smaller dt); a good step resets it.
@@ -153,7 +163,11 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, 
         return state, StepInfo(jnp.zeros((), dtype), jnp.ones((), dtype))
 
     new, info = jax.lax.cond(carry.status.ok, stepped, skipped, carry.state)
-    code, level, cell = (check or _first_bad)(new, params, info)
+    if check is None:
+        guarded = solver.guarded(new) if hasattr(solver, "guarded") else None
+        code, level, cell = _first_bad(new, params, info, guarded)
+    else:
+        code, level, cell = check(new, params, info)
     good = (code == 0) & carry.status.ok
     state = jax.tree.map(lambda a, b: jnp.where(good, a, b), new, carry.state)
     rejected = carry.status.ok & (code != 0) & retry

@@ -148,6 +148,18 @@ def _transfer(x: np.ndarray, nodes: np.ndarray, kernel=TRANSFER_KERNEL) -> np.nd
     return np.asarray(kernel(jnp.asarray(x[:, None] - nodes[None, :])))
 
 
+def admissible_blend(high: Array, low: Array) -> GridFields:
+    """Stacked fields (rho, the momentum components, ener) of a sharp interpolation, blended toward those of a
+    positive one by the largest fraction that keeps rho and rho e positive (`admissible_fraction`); where the
+    sharp ones are admissible they are kept as they are, to the bit. A convex combination in time of admissible
+    fields stays admissible (rho e is concave in the conserved densities), so the fine level's zone 2 and ghosts
+    are admissible at every stage."""
+    d = high.shape[0] - 2
+    c = admissible_fraction(low, high - low, d)
+    out = jnp.where(c >= 1.0, high, low + c * (high - low))
+    return GridFields(out[0], out[1 : 1 + d], out[1 + d], jnp.ones_like(out[0]))
+
+
 def _apply(mats: tuple[Array | None, ...], a: Array, lead: int, slices: tuple[slice, ...]) -> Array:
     """Apply one matrix per grid axis (None: take `slices[axis]` of that axis) to the grid axes of `a`."""
     for axis, m in enumerate(mats):
@@ -204,6 +216,8 @@ class TwoLevel(AbstractStepper):
     time_ratio: int = eqx.field(static=True)
     zone2_width: int = eqx.field(static=True)
     prolong: tuple[Array | None, ...]
+    prolong_positive: tuple[Array | None, ...]
+    """The same with the B-spline's weights (>= 0): the fallback where M'4's prolongation is inadmissible."""
     restrict: tuple[Array | None, ...]
     restrict_positive: tuple[Array | None, ...]
     zone2: Bool[Array, " *fine"]
@@ -243,12 +257,13 @@ class TwoLevel(AbstractStepper):
         w2 = fine.step_radius if zone2_width is None else zone2_width
         ratio_t = max(ax.ratio for ax in axes) if time_ratio is None else time_ratio
         gf, gc, gr = fine.ghost, coarse.ghost, restriction_ghost(axes)
-        prolong, restrict, positive, zone2_1d, restricted_1d, owned_1d = [], [], [], [], [], []
+        prolong, prolong_positive, restrict, positive, zone2_1d, restricted_1d, owned_1d = [], [], [], [], [], [], []
         for ax in axes:
             if ax.ratio == 1:
                 if ax.count != ax.n_coarse or gf != gc:
                     raise ValueError("an axis that is not refined must be covered whole by the block")
                 prolong.append(None)
+                prolong_positive.append(None)
                 restrict.append(None)
                 positive.append(None)
                 zone2_1d.append(np.zeros(ax.n_fine, bool))
@@ -256,6 +271,7 @@ class TwoLevel(AbstractStepper):
             else:
                 tr = AxisTransfer.of(ax, w2, gf, gc, gr)
                 prolong.append(jnp.asarray(tr.prolong))
+                prolong_positive.append(jnp.asarray(tr.prolong_positive))
                 restrict.append(jnp.asarray(tr.restrict))
                 positive.append(jnp.asarray(tr.restrict_positive))
                 zone2_1d.append(tr.zone2)
@@ -277,6 +293,7 @@ class TwoLevel(AbstractStepper):
             ratio_t,
             w2,
             tuple(prolong),
+            tuple(prolong_positive),
             tuple(restrict),
             tuple(positive),
             jnp.asarray(_outer(zone2_1d, np.logical_or)),
@@ -320,14 +337,17 @@ class TwoLevel(AbstractStepper):
     # -- exchange ----------------------------------------------------------------------------------------------
 
     def prolongate(self, params: Params, coarse: State, t) -> GridFields:
-        """The coarse solution at time t interpolated (M'4) at the centres of the padded fine grid."""
+        """The coarse solution at time t interpolated at the centres of the padded fine grid: M'4, blended toward
+        the B-spline's weights where M'4's negative lobes would make rho or rho e non-positive (`admissible_blend`:
+        cold gas next to a shock that reaches zone 2 or the ghosts)."""
         fields = self.coarse.padded_fields(params, coarse, t)
         keep = tuple(slice(None) for _ in self.axes)  # an axis not refined: fine and coarse padded alike
 
-        def p(a, lead):
-            return _apply(self.prolong, a, lead, keep)
+        def prolonged(mats):  # field by field: the stacked fields would round differently in the products
+            parts = (_apply(mats, fields.rho, 0, keep)[None], _apply(mats, fields.mom, 1, keep))
+            return jnp.concatenate([*parts, _apply(mats, fields.ener, 0, keep)[None]])
 
-        return GridFields(p(fields.rho, 0), p(fields.mom, 1), p(fields.ener, 0), jnp.ones_like(p(fields.rho, 0)))
+        return admissible_blend(prolonged(self.prolong), prolonged(self.prolong_positive))
 
     def overwrite_zone2(self, fine: State, fields: GridFields) -> State:
         """Fine zone 2 takes the prolonged coarse values."""
@@ -436,6 +456,10 @@ class TwoLevel(AbstractStepper):
         if self.conservative:
             restricted = self.reflux(restricted, levels.coarse, coarse_new, self.fine_gain(levels.fine, fine_new))
         return Levels(restricted, fine_new), info
+
+    def guarded(self, levels: Levels) -> tuple[Array | None, ...]:
+        """All coarse cells and the fine level's zone 1: its zone 2 is overwritten before the next sub-step."""
+        return None, ~self.zone2
 
     def stable_dt(self, params: Params, levels: Levels):
         """The coarse step limit: the coarse level's, and time_ratio times the fine level's over zone 1 (zone 2 is

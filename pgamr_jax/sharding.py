@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
+from jaxtyping import Array
 
 from .boundary import AbstractBoundary, GridFields, Periodic
 from .errors import InputError
@@ -225,10 +226,12 @@ class ShardedTwoLevel(AbstractStepper):
         """The two levels as slab `index` sees them: its rows of the fine level, of zone 2 and of the prolongation."""
         two, count = self.two, self.count
         prolong = (_rows(two.prolong[0], index, count, two.fine.ghost), *two.prolong[1:])
+        positive = (_rows(two.prolong_positive[0], index, count, two.fine.ghost), *two.prolong_positive[1:])
         return dataclasses.replace(
             two,
             fine=slab_solver(two.fine, self.parts, index),
             prolong=prolong,
+            prolong_positive=positive,
             zone2=_rows(two.zone2, index, count, 0),
             fine_owned=_rows(two.fine_owned, index, count, 0),
         )
@@ -281,6 +284,9 @@ class ShardedTwoLevel(AbstractStepper):
 
         spec = self._spec()
         return self._map(local, (P(), spec, P(), P()), (spec, P()))(params, levels, t, dt)
+
+    def guarded(self, levels: Levels) -> tuple[Array | None, ...]:
+        return self.two.guarded(levels)
 
     def stable_dt(self, params: Params, levels: Levels):
         def local(params, levels):

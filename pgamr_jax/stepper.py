@@ -46,6 +46,12 @@ class AbstractStepper(eqx.Module):
         solution. The static ones (`levels`, `owned`), unless placement is data (`adaptive.AdaptiveTwoLevel`)."""
         return tuple(lv.geometry for lv in self.levels), self.owned
 
+    def guarded(self, state: Any) -> tuple[Any, ...]:
+        """Per level of a state after a step, the cells whose values the next step reads (a boolean mask, or None for
+        all): the guard checks these only. A fine level's zone 2 is overwritten from the coarse level before it is
+        read, so what a sub-step left there (the fine scheme run up to the array's edge) is not part of the run."""
+        return (None,) * len(self.levels)
+
     @property
     @abc.abstractmethod
     def substeps(self) -> tuple[int, ...]:

@@ -264,3 +264,64 @@ def test_flux_correction_is_refused_off_a_1d_cartesian_block():
     two = build(load_config("noh_paper", ["grid.n=[20]", "grid.n_theta=8"])).solver
     with pytest.raises(ValueError, match="1D Cartesian block only"):
         TwoLevel.build(two.coarse, two.axes, conservative=True)
+
+
+def _sod_block(ratio: int = 4):
+    problem = build(load_config("sod", ["grid.n=[40]"]))
+    return problem, TwoLevel.build(problem.solver, block_axes(problem.solver.geometry, (0.25, 0.75), ratio))
+
+
+def test_prolongation_next_to_a_shock_in_cold_gas_stays_admissible():
+    """Hot dense gas at rest against cold gas (p = 1e-6): M'4's negative lobes alone make rho e < 0 on the cold
+    side of the fine grid (zone 2 and the ghosts read this). The blend toward the B-spline keeps rho and rho e > 0
+    everywhere, and away from the jump it is M'4's prolongation to the bit."""
+    problem, two = _sod_block()
+    params = problem.params
+    n = two.coarse.geometry.shape[0]
+    hot = np.arange(n) < n // 2
+    state = State.from_primitives(
+        params,
+        jnp.asarray(np.where(hot, 4.0, 1.0)),
+        jnp.zeros((1, n)),
+        jnp.asarray(np.where(hot, 1.0, 1e-6)),
+    )
+
+    def internal(f):
+        return np.asarray(f.ener - 0.5 * f.mom[0] ** 2 / f.rho)
+
+    sharp_only = eqx.tree_at(lambda t: t.prolong_positive, two, two.prolong)
+    sharp, blended = sharp_only.prolongate(params, state, 0.0), two.prolongate(params, state, 0.0)
+    assert internal(sharp).min() < 0.0
+    assert np.asarray(blended.rho).min() > 0.0 and internal(blended).min() > 0.0
+    ax = two.axes[0]
+    x = ax.coarse_position(two.fine.ghost)  # fine centres in coarse cell units
+    far = np.abs(x - n // 2) > 3.0
+    assert far.sum() > 10
+    for a, b in ((sharp.rho, blended.rho), (sharp.ener, blended.ener)):
+        assert np.array_equal(np.asarray(a)[far], np.asarray(b)[far])
+
+
+def test_the_guard_reads_the_fine_zone_1_only():
+    """What a sub-step leaves in the fine zone 2 is overwritten before it is read: a negative density there stops
+    nothing, one in zone 1 stops the run (and without the mask the zone-2 cell would)."""
+    from pgamr_jax.driver import _first_bad
+    from pgamr_jax.step import StepInfo
+
+    problem, two = _sod_block()
+    params = problem.params
+    coarse = problem.initial
+    nf = two.fine.geometry.shape[0]
+    fine = State.from_primitives(params, jnp.ones(nf), jnp.zeros((1, nf)), jnp.ones(nf))
+    zone2 = np.asarray(two.zone2)
+    info = StepInfo(jnp.asarray(0.0), jnp.asarray(1.0))
+
+    def poisoned(cell):
+        return Levels(coarse, State(fine.rho.at[cell].set(-1.0), fine.mom, fine.ener))
+
+    in_zone2, in_zone1 = int(np.flatnonzero(zone2)[0]), int(np.flatnonzero(~zone2)[0])
+    levels = poisoned(in_zone2)
+    assert int(_first_bad(levels, params, info, two.guarded(levels))[0]) == 0
+    assert int(_first_bad(levels, params, info)[0]) == 2
+    levels = poisoned(in_zone1)
+    code, level, cell = _first_bad(levels, params, info, two.guarded(levels))
+    assert (int(code), int(level), int(cell)) == (2, 1, in_zone1)
