@@ -4,14 +4,23 @@ A case is plain data (JSON-able), so that the suite can hand it to a fresh proce
 preset's own ratio of time step to cell size (a fixed-dt preset keeps dt / h; a cfl preset keeps its cfl), so
 the error of every point belongs to the same scheme; t_end is never changed, so every error is the error of the
 problem as defined. `--quick` keeps the smallest resolutions of every curve (sized for 5 minutes on 2 CPU cores);
-the full matrix drops what would not fit 30 minutes there (see `FULL_CUTS`; README gives the suite's times).
+the full matrix drops what would not fit an hour there (see `FULL_CUTS`; docs/benchmarks.md gives the suite's times).
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-PROBLEMS = ("sod", "noh_cartesian", "noh_polar", "noh_radial", "sedov_spherical", "isentropic_vortex", "throughput")
+PROBLEMS = (
+    "sod",
+    "noh_cartesian",
+    "noh_polar",
+    "noh_radial",
+    "sedov_spherical",
+    "sedov_2d",
+    "isentropic_vortex",
+    "throughput",
+)
 """Problems in the order they run and are reported."""
 
 CHARTS = {
@@ -19,6 +28,7 @@ CHARTS = {
     "noh_2d": ("noh_cartesian", "noh_polar"),
     "noh_radial": ("noh_radial",),
     "sedov_spherical": ("sedov_spherical",),
+    "sedov_2d": ("sedov_2d",),
     "isentropic_vortex": ("isentropic_vortex",),
     "noh_polar_two_level": ("noh_polar",),
 }
@@ -32,6 +42,7 @@ ERROR_KEY = {
     "noh_polar": "rel_l1_rho",
     "noh_radial": "rel_l1_rho",
     "sedov_spherical": "l1_rho",
+    "sedov_2d": "l1_rho_shocked",
     "isentropic_vortex": "l1_rho",
     "noh_2d": "rel_l1_rho",
     "noh_polar_two_level": "rel_l1_rho",
@@ -48,7 +59,7 @@ FULL_CUTS = (
     "throughput float32 at 512^2 only (float64 over 128^2 .. 2048^2)",
     "sedov_spherical N = 800: the hot first cell's sound speed sets dt early on, so the step count grows faster than N",
 )
-"""What the full matrix leaves out so that it fits 30 minutes on 2 shared CPU cores (README says so too)."""
+"""What the full matrix leaves out so that it fits an hour on 2 shared CPU cores (docs/benchmarks.md says so too)."""
 
 
 PAPER_BLOCK = "polar two-level ratio 8 (the paper's)"
@@ -67,6 +78,13 @@ y < 0.3 (`refinement.across`), around the quarter circle of the shock (n: fine c
 STATIC_BOX_CARTESIAN = f"{UNIFORM_CARTESIAN}, static box [0, 0.3]^2 ratio 2"
 """Configuration label of the quarter-domain Cartesian Noh with a static fine box around the origin's quarter circle
 (n: fine cells per axis of the whole domain)."""
+
+UNIFORM_SEDOV_2D = "rk2 mp4_limited_mapped cfl 0.8"
+"""Configuration label of the quarter-domain 2D blast on uniform grids (the preset's numerics)."""
+
+STATIC_BOX_SEDOV_2D = f"{UNIFORM_SEDOV_2D}, static box [0, 0.84]^2 ratio 2"
+"""Configuration label of the 2D blast with a static fine box that holds the shock until t = 0.6 or so, after which
+the shock is the coarse level's (n: fine cells per axis of the whole domain)."""
 
 PAPER_WINDOW = "polar adaptive window ratio 8 (noh_paper_cold)"
 """Configuration label of the paper's run with the adaptive window 0.3 wide (coarse 1/50, fine 1/400)."""
@@ -235,6 +253,31 @@ def sedov_spherical(quick: bool) -> list[Case]:
     return out
 
 
+def sedov_2d(quick: bool) -> list[Case]:
+    """The quarter-domain blast (the preset: cfl 0.8, `bounded_mapped`) on uniform grids and with a static fine box
+    at ratio 2 (coarse n / 2). No window: the band of `refinement.window` follows a front along one axis, and a
+    blast's front spans both; a box must hold its whole expansion. Scored by L1(rho) over r < 1.25 r_s."""
+    ns = (50,) if quick else (50, 100, 200)
+    out = [
+        Case(
+            "sedov_2d",
+            "pgamr",
+            UNIFORM_SEDOV_2D,
+            n,
+            "sedov_2d",
+            (f"grid.n=[{n}, {n}]",),
+            repeats=0 if n > 100 else 1,
+            timeout_s=900.0,
+        )
+        for n in ns
+    ]
+    if not quick:
+        for n in (100, 200):
+            over = (f"grid.n=[{n // 2}, {n // 2}]", "refinement.ratio=2", "refinement.extent=[0.0, 0.84, 0.0, 0.84]")
+            out.append(Case("sedov_2d", "pgamr", STATIC_BOX_SEDOV_2D, n, "sedov_2d", over, repeats=0, timeout_s=900.0))
+    return out
+
+
 def isentropic_vortex(quick: bool) -> list[Case]:
     ns = (32,) if quick else (32, 64, 128, 256)
     return [
@@ -267,6 +310,7 @@ def matrix(quick: bool, only: tuple[str, ...] = (), peers: bool = True) -> list[
         "noh_polar": noh_polar,
         "noh_radial": noh_radial,
         "sedov_spherical": sedov_spherical,
+        "sedov_2d": sedov_2d,
         "isentropic_vortex": isentropic_vortex,
         "throughput": throughput,
     }
