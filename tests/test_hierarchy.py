@@ -325,3 +325,14 @@ def test_the_guard_reads_the_fine_zone_1_only():
     levels = poisoned(in_zone1)
     code, level, cell = _first_bad(levels, params, info, two.guarded(levels))
     assert (int(code), int(level), int(cell)) == (2, 1, in_zone1)
+
+
+def test_a_blast_runs_through_a_static_block_in_cold_gas():
+    """The planar blast (p0 = 1e-5 ahead of the shock) on coarse 1/100 with a block r < 0.6 at ratio 2. Before the
+    admissible prolongation it stopped at t = 0.91 with p < 0 in the fine level (M'4's negative lobes at the coarse
+    shock in the cold gas of zone 2), and without the blend it still does (t = 0.93, in zone 1). Its L1(rho) over
+    r < 1.25 r_s, measured 0.087, lies between the uniform coarse (0.119) and fine (0.054) grids' figures."""
+    cfg = load_config("sedov_planar", ["grid.n=[100]", "refinement.ratio=2", "refinement.extent=[0.6]"])
+    result = run(cfg)
+    assert result.failure is None and result.time == pytest.approx(1.0)
+    assert 0.054 < result.errors()["l1_rho_shocked"] < 0.1
