@@ -56,7 +56,7 @@ from .hierarchy import (
     _apply,
     _outer,
     _placeholder,
-    admissible_blend,
+    admissible_prolongation,
     overwritten,
     subcycle,
     zone2_and_restricted,
@@ -369,18 +369,16 @@ class AdaptiveTwoLevel(AbstractStepper):
     def prolongate(self, params: Params, coarse: State, t, offset) -> GridFields:
         """The coarse solution at time t interpolated at the centres of the window's padded fine grid: M'4,
         blended toward the B-spline's weights where M'4's negative lobes would make rho or rho e non-positive
-        (`hierarchy.admissible_blend`)."""
+        (`hierarchy.admissible_prolongation`)."""
         fields = self.coarse.padded_fields(params, coarse, t)
         rows = self.count + 2 * self.coarse.ghost
+
+        def rows_of(a, lead):
+            return jax.lax.dynamic_slice_in_dim(a, offset, rows, lead)
+
+        window = GridFields(rows_of(fields.rho, 0), rows_of(fields.mom, 1), rows_of(fields.ener, 0), fields.ratio)
         keep = tuple(slice(None) for _ in self.prolong)
-
-        def prolonged(mats):  # field by field, as `TwoLevel.prolongate`
-            def p(a, lead):
-                return _apply(mats, jax.lax.dynamic_slice_in_dim(a, offset, rows, lead), lead, keep)
-
-            return jnp.concatenate([p(fields.rho, 0)[None], p(fields.mom, 1), p(fields.ener, 0)[None]])
-
-        return admissible_blend(prolonged(self.prolong), prolonged(self.prolong_positive))
+        return admissible_prolongation(self.prolong, self.prolong_positive, window, keep)
 
     def restrict_into(self, params: Params, coarse: State, fine: State, t, placement: Placement) -> State:
         """The restricted coarse rows get the fine particles remeshed onto them (M'4, toward the B-spline where

@@ -119,14 +119,12 @@ def _first_bad(state: State | Levels, params: Params, info, guarded=None) -> tup
     guarded = (None,) * len(levels) if guarded is None else guarded
     for lev, st in reversed(list(enumerate(levels))):
         fields = (st.rho, st.pressure(params), st.mom)
-        (_, nonfinite), (_, empty), (_, negative) = checks(*fields)
-        bad = nonfinite | empty | negative
         if guarded[lev] is not None:
-            # an unguarded cell's values are replaced before they are read: kept out of the test and the location
-            bad = bad & guarded[lev]
-            keep = jnp.broadcast_to(guarded[lev], st.rho.shape)
-            fields = (jnp.where(keep, st.rho, 1.0), jnp.where(keep, fields[1], 1.0), jnp.where(keep, st.mom, 0.0))
-        failed = jnp.any(bad)
+            # an unguarded cell's values are replaced before they are read: a state at rest there for the checks
+            keep = guarded[lev]
+            fields = (jnp.where(keep, fields[0], 1.0), jnp.where(keep, fields[1], 1.0), jnp.where(keep, fields[2], 0.0))
+        (_, nonfinite), (_, empty), (_, negative) = checks(*fields)
+        failed = jnp.any(nonfinite | empty | negative)
         c_lev, i_lev = jax.lax.cond(failed, locate, lambda _: (zero, zero), fields)
         code = jnp.where(failed, c_lev, code)
         cell = jnp.where(failed, i_lev, cell)

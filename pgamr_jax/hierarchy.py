@@ -148,13 +148,21 @@ def _transfer(x: np.ndarray, nodes: np.ndarray, kernel=TRANSFER_KERNEL) -> np.nd
     return np.asarray(kernel(jnp.asarray(x[:, None] - nodes[None, :])))
 
 
-def admissible_blend(high: Array, low: Array) -> GridFields:
-    """Stacked fields (rho, the momentum components, ener) of a sharp interpolation, blended toward those of a
-    positive one by the largest fraction that keeps rho and rho e positive (`admissible_fraction`); where the
-    sharp ones are admissible they are kept as they are, to the bit. A convex combination in time of admissible
-    fields stays admissible (rho e is concave in the conserved densities), so the fine level's zone 2 and ghosts
-    are admissible at every stage."""
-    d = high.shape[0] - 2
+def admissible_prolongation(
+    sharp: tuple[Array | None, ...], positive: tuple[Array | None, ...], fields: GridFields, keep: tuple[slice, ...]
+) -> GridFields:
+    """Coarse fields prolonged with the sharp (M'4) matrices, blended toward their prolongation with the positive
+    (B-spline) ones by the largest fraction that keeps rho and rho e positive (`admissible_fraction`); where the
+    sharp values are admissible they are kept as they are, to the bit. A convex combination in time of admissible
+    fields stays admissible (rho e is concave in the conserved densities), so a fine level's zone 2 and ghosts are
+    admissible at every stage. Field by field: the stacked fields would round differently in the products."""
+
+    def prolonged(mats):
+        parts = (_apply(mats, fields.rho, 0, keep)[None], _apply(mats, fields.mom, 1, keep))
+        return jnp.concatenate([*parts, _apply(mats, fields.ener, 0, keep)[None]])
+
+    high, low = prolonged(sharp), prolonged(positive)
+    d = fields.mom.shape[0]
     c = admissible_fraction(low, high - low, d)
     out = jnp.where(c >= 1.0, high, low + c * (high - low))
     return GridFields(out[0], out[1 : 1 + d], out[1 + d], jnp.ones_like(out[0]))
@@ -338,16 +346,11 @@ class TwoLevel(AbstractStepper):
 
     def prolongate(self, params: Params, coarse: State, t) -> GridFields:
         """The coarse solution at time t interpolated at the centres of the padded fine grid: M'4, blended toward
-        the B-spline's weights where M'4's negative lobes would make rho or rho e non-positive (`admissible_blend`:
-        cold gas next to a shock that reaches zone 2 or the ghosts)."""
+        the B-spline's weights where M'4's negative lobes would make rho or rho e non-positive
+        (`admissible_prolongation`: cold gas next to a shock that reaches zone 2 or the ghosts)."""
         fields = self.coarse.padded_fields(params, coarse, t)
         keep = tuple(slice(None) for _ in self.axes)  # an axis not refined: fine and coarse padded alike
-
-        def prolonged(mats):  # field by field: the stacked fields would round differently in the products
-            parts = (_apply(mats, fields.rho, 0, keep)[None], _apply(mats, fields.mom, 1, keep))
-            return jnp.concatenate([*parts, _apply(mats, fields.ener, 0, keep)[None]])
-
-        return admissible_blend(prolonged(self.prolong), prolonged(self.prolong_positive))
+        return admissible_prolongation(self.prolong, self.prolong_positive, fields, keep)
 
     def overwrite_zone2(self, fine: State, fields: GridFields) -> State:
         """Fine zone 2 takes the prolonged coarse values."""
