@@ -88,3 +88,36 @@ def write_charts(records: list[dict], out_dir: Path, tag: str) -> list[Path]:
     if p is not None:
         written.append(p)
     return written
+
+
+def fine_share_chart(rows: list[dict], path: Path, shock_speed: float | None = None) -> Path:
+    """The fine level over time, one line per adaptive run (`studies.adaptive_window.history` rows): its share of
+    the domain's area and of the uniform fine grid's cells (left), and the range of axis 0 it owns, with the
+    shock's radius `shock_speed` t when given (right)."""
+    fig = Figure(figsize=(10, 4.2))
+    share, where = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for k, row in enumerate(rows):
+        color = f"C{k}"
+        s = [p for p in row["series"] if p["owns_axis0"] is not None]
+        t = [p["t"] for p in s]
+        share.plot(t, [p["area_fraction"] for p in s], "-", color=color, label=f"{row['preset']}: area")
+        share.plot(t, [p["cell_fraction"] for p in s], "--", color=color, label=f"{row['preset']}: cells")
+        lo, hi = [p["owns_axis0"][0] for p in s], [p["owns_axis0"][1] for p in s]
+        where.fill_between(t, lo, hi, color=color, alpha=0.3, step="post", label=f"{row['preset']}: {row['run']}")
+    if shock_speed is not None:
+        t_end = max(p["t"] for row in rows for p in row["series"])
+        where.plot([0.0, t_end], [0.0, shock_speed * t_end], "k:", label="shock radius t / 3")
+    share.set_xlabel("t")
+    share.set_ylabel("fraction of the domain that is fine")
+    share.set_title("fine share (area; cells of the uniform fine grid)")
+    share.grid(True, alpha=0.3)
+    share.legend(fontsize=7)
+    where.set_xlabel("t")
+    where.set_ylabel("r or x owned by the fine level")
+    where.set_title("where the fine level is")
+    where.grid(True, alpha=0.3)
+    where.set_ylim(0.0, 1.4 * max(p["owns_axis0"][1] for row in rows for p in row["series"] if p["owns_axis0"]))
+    where.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path

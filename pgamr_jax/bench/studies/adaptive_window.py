@@ -5,10 +5,13 @@ a planar problem on a 2D band, with the indicator's threshold and width; and on 
     python -m pgamr_jax.bench.studies.adaptive_window --noh --grids          ->   adaptive_window_noh-<date>.json
     python -m pgamr_jax.bench.studies.adaptive_window --cartesian-noh --grids
         ->   adaptive_window_noh_cartesian-<date>.json
+    python -m pgamr_jax.bench.studies.adaptive_window --history --grids
+        ->   adaptive_window_history-<date>.json, docs/figures/adaptive-fine-share.png
 (in benchmarks/results/)
 
 Per run: L1(rho) against the exact solution over the composite solution, steady and compile time, steps, and for
-the window its final offset and the fraction of the domain it covers. "every = 1000" regrids once in the run
+the window its final offset and the fraction of the domain it covers. With --history, the fine level's share of the
+domain over time on the adaptive Noh runs (polar and Cartesian). "every = 1000" regrids once in the run
 (at its start), so its time against "every = 1" is the cost of regridding every step. One process, back to back,
 float64. Not a test: tests/test_adaptive.py asserts the bars.
 """
@@ -17,6 +20,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+from pathlib import Path
 
 import jax
 
@@ -25,7 +30,11 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from pgamr_jax import load_config, run  # noqa: E402
+from pgamr_jax.bench.charts import fine_share_chart  # noqa: E402
 from pgamr_jax.bench.studies import write_rows  # noqa: E402
+from pgamr_jax.driver import simulate  # noqa: E402
+from pgamr_jax.geometry.polar import Polar  # noqa: E402
+from pgamr_jax.runner import build  # noqa: E402
 
 
 def band_cells(n: int) -> int:
@@ -108,6 +117,56 @@ def measure_noh(preset: str, label: str, overrides: list[str]) -> dict:
     return row
 
 
+FIGURES = Path("docs/figures")
+
+HISTORY_RUNS = [
+    ("noh_paper_cold", "window 0.3 (the preset)", []),
+    (
+        "noh_cartesian",
+        "window 0.3 over y < 0.3 (ratio 2, coarse 100^2)",
+        [*_COARSE_CARTESIAN, "refinement.ratio=2", "refinement.window=0.3", "refinement.across=[0.0, 0.3]"],
+    ),
+]
+"""The adaptive runs whose fine share is followed over time: the paper's polar window, and the quarter-domain
+Cartesian Noh's window along x over the static span y < 0.3 (the bench's case at fine 200^2)."""
+
+
+def fine_share(solver, state) -> dict:
+    """Where the window is and how much of the domain it refines: the fine-owned cells' share of the domain's
+    volume (area) and of the cells of the uniform fine grid (its cost against that grid's), and the range of
+    axis 0 it owns."""
+    geos, owned = solver.placed(state)
+    coarse_vol = np.asarray(geos[0].volumes(0))
+    fine_vol = np.asarray(geos[1].volumes(0))
+    fine_cells = math.prod(
+        round(nf * (hi_c - lo_c) / (hi_f - lo_f))
+        for (lo_c, hi_c, _), (lo_f, hi_f, nf) in zip(geos[0].logical_axes, geos[1].logical_axes, strict=True)
+    )  # the uniform grid at the fine spacing: the axes that are not refined keep their cells (polar theta)
+    x = np.asarray(geos[1].centres(0))
+    axis0 = np.hypot(*x) if isinstance(geos[1], Polar) else x[0]
+    row = {"active": bool(state.placement.active)}
+    row |= {"area_fraction": float(fine_vol[owned[1]].sum() / coarse_vol.sum())}
+    row |= {"cell_fraction": float(owned[1].sum() / fine_cells)}
+    inside = axis0[owned[1]]
+    row |= {"owns_axis0": [float(inside.min()), float(inside.max())] if inside.size else None}
+    return row
+
+
+def history(preset: str, label: str, overrides: list[str], segments: int = 40) -> dict:
+    """The fine share (`fine_share`) at the end of each of `segments` equal segments of the production loop."""
+    problem = build(load_config(preset, overrides))
+    series = []
+
+    def record(carry):
+        series.append({"t": float(carry.t), "step": int(carry.step)} | fine_share(problem.solver, carry.state))
+
+    series.append({"t": 0.0, "step": 0} | fine_share(problem.solver, problem.initial))
+    carry, _ = simulate(
+        problem.solver, problem.params, problem.initial, problem.time, segments=segments, on_segment=record
+    )
+    return {"preset": preset, "run": label, "overrides": overrides, "status": int(carry.status.code), "series": series}
+
+
 def measure(grid: str, label: str, overrides: list[str]) -> dict:
     cfg = load_config("sod", overrides)
     result = run(cfg)
@@ -129,7 +188,14 @@ def main() -> None:
     parser.add_argument("--grids", nargs="*", default=["1d", "2d_band"])
     parser.add_argument("--noh", action="store_true", help="the paper's polar Noh runs too")
     parser.add_argument("--cartesian-noh", action="store_true", help="the quarter-domain Cartesian Noh runs too")
+    parser.add_argument("--history", action="store_true", help="the fine share over time of the adaptive Noh runs")
     args = parser.parse_args()
+    if args.history:
+        rows = [history(*spec) for spec in HISTORY_RUNS]
+        for row in rows:
+            print(json.dumps({k: v for k, v in row.items() if k != "series"} | {"last": row["series"][-1]}))
+        write_rows("adaptive_window_history", rows)
+        print(f"wrote {fine_share_chart(rows, FIGURES / 'adaptive-fine-share.png', shock_speed=1.0 / 3.0)}")
     for wanted, runs_of, name in (
         (args.cartesian_noh, CARTESIAN_NOH_RUNS, "adaptive_window_noh_cartesian"),
         (args.noh, NOH_RUNS, "adaptive_window_noh"),
