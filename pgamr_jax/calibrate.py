@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from . import xla_options
 from .config import CalibrateConfig, Config, ConfigError, config_to_toml, load_config, load_config_text
 from .config.calibrate import ReferenceRun
 from .driver import levels_of
@@ -304,13 +305,25 @@ def _optimizer(name: str, lr: float) -> optax.GradientTransformation:
     return optax.adam(lr) if name == "adam" else optax.sgd(lr)
 
 
-@eqx.filter_jit
 def evaluate(objective: Objective, values: dict):
     """(total, (run losses, ok flags), gradient w.r.t. the coefficients), compiled once per objective: by one
     backward pass, or (`objective.derivatives == "forward"`) by a batch of tangents, one per coefficient, carried
-    along the primal run (`jax.jacfwd`: the primal is computed once)."""
+    along the primal run (`jax.jacfwd`: the primal is computed once). Forward mode compiles with the run loop's
+    options (`xla_options`: shorter compile and steady time on CPU), reverse mode with XLA's defaults (there the
+    options lengthen the compile; docs/design-decisions.md, "Forward-mode calibration compiled as the run's
+    loop")."""
     if objective.derivatives == "forward":
-        return value_and_jacfwd(objective, values)
+        return _forward_mode(objective, values)
+    return _reverse_mode(objective, values)
+
+
+@xla_options.filter_jit
+def _forward_mode(objective: Objective, values: dict):
+    return value_and_jacfwd(objective, values)
+
+
+@eqx.filter_jit
+def _reverse_mode(objective: Objective, values: dict):
     (total, aux), grad = eqx.filter_value_and_grad(lambda v: objective(v), has_aux=True)(values)
     return total, aux, grad
 
@@ -392,9 +405,10 @@ def best_toml(history: History, source: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-@eqx.filter_jit
+@xla_options.filter_jit
 def final_carries(objective: Objective, values: dict) -> list:
-    """The final carries of the objective's runs at the given coefficients (forward only, compiled once)."""
+    """The final carries of the objective's runs at the given coefficients (forward only, compiled once, as the
+    run's loop)."""
     return [term.loss(with_values(term.params, values))[1] for term in objective.terms]
 
 

@@ -52,3 +52,29 @@ def test_other_errors_are_raised(monkeypatch):
     monkeypatch.setattr(lowered, "compile", broken)
     with pytest.raises(RuntimeError, match="out of memory"):
         xla_options.compile_lowered(lowered, "cpu")
+
+
+def test_known_options_drop_what_this_xla_does_not_know(monkeypatch):
+    platform = jax.default_backend()
+    known = xla_options.for_platform(platform)
+    monkeypatch.setitem(xla_options.OPTIONS, platform, {**known, "xla_no_such_option_pgamr": True})
+    assert xla_options.known_options() == known
+
+
+def test_filter_jit_compiles_with_the_known_options_at_its_first_call(monkeypatch):
+    """The calibration's forward programs: `eqx.filter_jit` with the known options, resolved when first called
+    (not when the module is imported), giving the default compile's values to round-off."""
+    seen = []
+    real = xla_options.eqx.filter_jit
+
+    def spy(fun, **kwargs):
+        seen.append(kwargs)
+        return real(fun, **kwargs)
+
+    monkeypatch.setattr(xla_options.eqx, "filter_jit", spy)
+    fn = xla_options.filter_jit(lambda x: jnp.sin(x) * 2.0 + x)
+    assert seen == []
+    x = jnp.linspace(0.0, 1.0, 8)
+    assert jnp.max(jnp.abs(fn(x) - (jnp.sin(x) * 2.0 + x))) <= 1e-15
+    fn(x + 1.0)
+    assert seen == [{"compiler_options": xla_options.known_options() or None}]

@@ -49,6 +49,7 @@ from pgamr_jax.driver import Carry, advance  # noqa: E402
 from pgamr_jax.gradients import sqrt_checkpoints  # noqa: E402
 from pgamr_jax.remeshing import plain, positive  # noqa: E402
 from pgamr_jax.runner import build  # noqa: E402
+from pgamr_jax.xla_options import compile_lowered  # noqa: E402
 
 NAMES = ("c_q", "c_l", "g1", "g2", "gamma")
 TEXTBOOK = ["viscosity.c_q=1.0", "viscosity.c_l=0.5", "viscosity.g1=0.0", "viscosity.g2=0.0"]
@@ -165,7 +166,9 @@ def _rss_child(spec: str) -> None:
     program = json.loads(spec)
     if isinstance(program, dict):
         problem, fns = _paper_programs(tuple(program["paper"]))
-        jax.block_until_ready(fns[program["program"]](problem.params))
+        lowered = fns[program["program"]].lower(problem.params)
+        compiled = lowered.compile() if program["program"] == "value_and_grad" else compile_lowered(lowered)
+        jax.block_until_ready(compiled(problem.params))
         return
     problem = build(load_config("calibrate_noh_radial"))
     jax.block_until_ready(_programs(problem)[program](problem.params))
@@ -277,7 +280,8 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bo
     compiled = {}
     for name, fn in fns.items():
         tic = time.perf_counter()
-        compiled[name] = fn.lower(problem.params).compile()
+        lowered = fn.lower(problem.params)  # compiled as `pgamr run` and `pgamr calibrate` compile them
+        compiled[name] = lowered.compile() if name == "value_and_grad" else compile_lowered(lowered)
         m = compiled[name].memory_analysis()
         out["programs"][name] = {
             "compile_s": time.perf_counter() - tic,
