@@ -51,9 +51,9 @@ def compile_lowered(lowered, platform: str | None = None):
     return _compiled_with_known(lowered, for_platform(platform))[0]
 
 
-def known_options(platform: str | None = None) -> dict[str, bool]:
-    """The platform's options that this XLA knows, found by compiling a trivial program with them."""
-    return _compiled_with_known(jax.jit(lambda x: x + 1).lower(jnp.zeros((), jnp.float32)), for_platform(platform))[1]
+def known_options() -> dict[str, bool]:
+    """The default backend's options that this XLA knows, found by compiling a trivial program with them."""
+    return _compiled_with_known(jax.jit(lambda x: x + 1).lower(jnp.zeros((), jnp.float32)), for_platform())[1]
 
 
 def filter_jit(fun):

@@ -109,11 +109,8 @@ def measure_noh(preset: str, label: str, overrides: list[str]) -> dict:
     row |= {"wall_s": result.timings.wall_s, "compile_s": result.timings.compile_s}
     row |= {k: float(v) for k, v in result.errors().items()}
     if cfg.refinement is not None and cfg.refinement.window is not None:
-        geos, owned = result.placement
-        x = np.asarray(geos[1].centres(0))
-        r = (np.hypot(*x) if cfg.grid.geometry == "polar2d" else x[0])[owned[1]]
         key = "fine_owns_r" if cfg.grid.geometry == "polar2d" else "fine_owns_x"
-        row |= {key: [float(r.min()), float(r.max())], "fine_fraction": cfg.refinement.window}
+        row |= {key: owned_range(*result.placement), "fine_fraction": cfg.refinement.window}
     return row
 
 
@@ -142,14 +139,17 @@ def fine_share(solver, state) -> dict:
         round(nf * (hi_c - lo_c) / (hi_f - lo_f))
         for (lo_c, hi_c, _), (lo_f, hi_f, nf) in zip(geos[0].logical_axes, geos[1].logical_axes, strict=True)
     )  # the uniform grid at the fine spacing: the axes that are not refined keep their cells (polar theta)
-    x = np.asarray(geos[1].centres(0))
-    axis0 = np.hypot(*x) if isinstance(geos[1], Polar) else x[0]
     row = {"active": bool(state.placement.active)}
     row |= {"area_fraction": float(fine_vol[owned[1]].sum() / coarse_vol.sum())}
     row |= {"cell_fraction": float(owned[1].sum() / fine_cells)}
-    inside = axis0[owned[1]]
-    row |= {"owns_axis0": [float(inside.min()), float(inside.max())] if inside.size else None}
-    return row
+    return row | {"owns_axis0": owned_range(geos, owned)}
+
+
+def owned_range(geos, owned) -> list[float] | None:
+    """The first and last cell centre along axis 0 (r on polar grids, x else) that the fine level owns (None: none)."""
+    x = np.asarray(geos[1].centres(0))
+    inside = (np.hypot(*x) if isinstance(geos[1], Polar) else x[0])[owned[1]]
+    return [float(inside.min()), float(inside.max())] if inside.size else None
 
 
 def history(preset: str, label: str, overrides: list[str], segments: int = 40) -> dict:

@@ -166,8 +166,7 @@ def _rss_child(spec: str) -> None:
     program = json.loads(spec)
     if isinstance(program, dict):
         problem, fns = _paper_programs(tuple(program["paper"]))
-        lowered = fns[program["program"]].lower(problem.params)
-        compiled = lowered.compile() if program["program"] == "value_and_grad" else compile_lowered(lowered)
+        compiled = _compiled_paper_program(program["program"], fns[program["program"]], problem.params)
         jax.block_until_ready(compiled(problem.params))
         return
     problem = build(load_config("calibrate_noh_radial"))
@@ -268,6 +267,13 @@ def _paper_programs(overrides: tuple[str, ...], reverse: bool = True) -> tuple:
     return problem, fns
 
 
+def _compiled_paper_program(name: str, fn, params):
+    """One of `_paper_programs` compiled as `pgamr run` and `pgamr calibrate` compile it: the reverse-mode
+    value-and-gradient with XLA's defaults, the others with the run loop's options (`xla_options`)."""
+    lowered = fn.lower(params)
+    return lowered.compile() if name == "value_and_grad" else compile_lowered(lowered)
+
+
 def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bool = True, rss: bool = False) -> dict:
     """The paper's two-level run as `pgamr calibrate calibrate_noh_paper` differentiates it (150 coarse steps, fixed
     dt, every step a checkpoint): one value-and-gradient against the production forward, compiled and timed in one
@@ -280,8 +286,7 @@ def paper_gradient(overrides: tuple[str, ...] = (), rounds: int = 2, reverse: bo
     compiled = {}
     for name, fn in fns.items():
         tic = time.perf_counter()
-        lowered = fn.lower(problem.params)  # compiled as `pgamr run` and `pgamr calibrate` compile them
-        compiled[name] = lowered.compile() if name == "value_and_grad" else compile_lowered(lowered)
+        compiled[name] = _compiled_paper_program(name, fn, problem.params)
         m = compiled[name].memory_analysis()
         out["programs"][name] = {
             "compile_s": time.perf_counter() - tic,
