@@ -1,15 +1,8 @@
 """Linear stability of one step at a uniform flow: the spectral radius of the step's Jacobian over (sigma, Mach).
 
 See `pgamr_jax.bench.stability` for the set-up (periodic 1D grid, rho = 1, c = 1, velocity U = Mach, sigma = c dt /
-h, lambda = U dt / h). Measured (n = 64, plain M'4, RK2):
-
-- without the hyperviscosity (``--c4 0``): at lambda = 0 and lambda >= sigma / 2 the radius is 1 (the conserved
-  mean), in between above 1: 1.0048, 1.0164, 1.054, 1.18 at sigma = 0.1, 0.2, 0.4, 0.8 (peak near U / c = 0.2), for
-  RK2 and RK4 alike, and for `mp4_positive` (its limiter is inactive on smooth states). The growing modes are 2-3
-  cells long (k h = 2.4-3.0): the remesh's mass transport at small displacements against the centred pressure
-  gradient (with the displacement's perturbation remeshed by the kernel's derivative at offset 0 instead of lambda,
-  a scratch ablation, the radius is 1 everywhere). This was the amplification in Sod's rarefaction fan at N = 3200.
-- with the default c_4 = 0.1 (`physics.hyperviscosity`): 1 everywhere on the map.
+h, lambda = U dt / h). What the maps showed, without and with the hyperviscosity, is in docs/design-decisions.md
+("An acoustic hyperviscosity against the slow-flow instability of remeshing").
 
 Run: python -m pgamr_jax.bench.studies.linear_stability [--kernel mp4] [--limiter none] [--rk rk2] [--n 64] [--c4 0.1].
 Writes benchmarks/results/linear_stability-<kernel>-<rk>-c4_<c4>-<date>.json and a PNG map.

@@ -1,8 +1,8 @@
 """Scan of artificial viscosity (c_q, c_l) and Noh heat flux (g1, g2) on noh_radial (k = 2, dr = 1/400, t = 0.6).
 
 Run: python -m pgamr_jax.bench.studies.noh_scan. One compiled program serves the whole scan (the coefficients are
-traced), each run takes about 0.3 s. Writes benchmarks/results/noh_scan-<date>.json and prints the best five by relative
-L1. The noh presets' coefficients come from this scan.
+traced). Writes benchmarks/results/noh_scan-<date>.json and prints the best five by relative L1. The noh presets'
+coefficients come from this scan.
 """
 
 import datetime
