@@ -1,5 +1,6 @@
-"""Small shared helpers for the solver tests: build a one-level solver and run a scene."""
+"""Small shared helpers for the solver tests: build a one-level solver and run a scene; compile fast."""
 
+import equinox as eqx
 import numpy as np
 
 from pgamr_jax.driver import TimeControl, simulate
@@ -8,6 +9,15 @@ from pgamr_jax.physics import Params
 from pgamr_jax.remeshing import KernelRemesher, MPrime4
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.step import LevelSolver
+
+FAST_COMPILE = {"xla_backend_optimization_level": 0}
+"""XLA's backend optimisation off, for tests whose time is the compile's: the values, gradients and central
+differences of each comparison are compiled alike."""
+
+
+def fast_jit(fn):
+    """`eqx.filter_jit(fn)` compiled with `FAST_COMPILE`."""
+    return eqx.filter_jit(fn, compiler_options=FAST_COMPILE)
 
 
 def run_scene(

@@ -10,11 +10,11 @@ finite (c_l = 0 and g1 act only through switches and small terms on these grids)
 import functools
 import itertools
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import fast_jit
 
 from pgamr_jax import load_config
 from pgamr_jax.calibrate import problem_loss, with_values
@@ -114,7 +114,7 @@ def _case(name):
     def f(v):
         return loss(with_values(problem.params, v))[0]
 
-    return values, eqx.filter_jit(f), eqx.filter_jit(jax.value_and_grad(f))
+    return values, fast_jit(f), fast_jit(jax.value_and_grad(f))
 
 
 def test_forward_mode_through_two_levels_matches_central_differences():
@@ -127,7 +127,7 @@ def test_forward_mode_through_two_levels_matches_central_differences():
     tangent_loss = problem_loss(problem, derivatives="forward")
     direction = {n: 1.0 if n in CHECKED else 0.0 for n in NAMES}
 
-    @eqx.filter_jit
+    @fast_jit
     def along(v):
         tangent = {n: jnp.asarray(direction[n], jnp.asarray(v[n]).dtype) for n in NAMES}
         return jax.jvp(lambda v: tangent_loss(with_values(problem.params, v))[0], (v,), (tangent,))

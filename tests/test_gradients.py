@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import fast_jit
 
 from pgamr_jax import load_config, run
 from pgamr_jax.calibrate import density_metric, problem_loss, with_values
@@ -52,8 +53,8 @@ class Case:
         self.problem = build(self.cfg)
         self.loss = problem_loss(self.problem)
         self.values = {n: getattr(self.problem.params, n) for n in NAMES}
-        self.f = eqx.filter_jit(lambda v: self.loss(with_values(self.problem.params, v))[0])
-        self.vg = eqx.filter_jit(jax.value_and_grad(lambda v: self.loss(with_values(self.problem.params, v))[0]))
+        self.f = fast_jit(lambda v: self.loss(with_values(self.problem.params, v))[0])
+        self.vg = fast_jit(jax.value_and_grad(lambda v: self.loss(with_values(self.problem.params, v))[0]))
 
 
 @functools.cache

@@ -10,6 +10,7 @@ program computes the same to round-off.
 
 import jax
 import pytest
+from helpers import FAST_COMPILE
 
 from pgamr_jax import list_presets, load_config, run, xla_options
 
@@ -39,8 +40,7 @@ def test_every_run_preset_is_covered():
 
 @pytest.mark.parametrize("name", RUNS)
 def test_preset_reaches_its_end(name, monkeypatch):
-    fast = {"xla_backend_optimization_level": 0}
-    monkeypatch.setitem(xla_options.OPTIONS, "cpu", {**xla_options.OPTIONS.get("cpu", {}), **fast})
+    monkeypatch.setitem(xla_options.OPTIONS, "cpu", {**xla_options.OPTIONS.get("cpu", {}), **FAST_COMPILE})
     cfg = reduced(name)
     jax.config.update("jax_enable_x64", bool(cfg.precision.x64))
     try:
