@@ -126,7 +126,7 @@ def _zone1_jacobian_on_ghosts(ad: AdaptiveTwoLevel, placement: Placement) -> flo
         new = ad.placed_solver(placement, edges).step(params, fine, 0.0, dt)[0]
         return jnp.stack([new.rho, new.mom[0], new.ener])[:, zone1]
 
-    jac = jax.jacfwd(zone1_after)(ghosts)
+    jac = jax.jit(jax.jacfwd(zone1_after))(ghosts)
     return max(float(np.max(np.abs(np.asarray(j)))) for j in (jac.rho, jac.mom, jac.ener))
 
 

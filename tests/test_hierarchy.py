@@ -56,7 +56,7 @@ def test_step_radius_is_the_one_step_dependence(kernel, rk, radius, attained):
         new = solver.step(params, State(x[0], x[1:2], x[2]), 0.0, dt)[0]
         return jnp.stack([new.rho, new.mom[0], new.ener])
 
-    jac = np.abs(np.asarray(jax.jacfwd(step)(jnp.stack([s0.rho, s0.mom[0], s0.ener])))).max(axis=(0, 2))
+    jac = np.abs(np.asarray(jax.jit(jax.jacfwd(step))(jnp.stack([s0.rho, s0.mom[0], s0.ener])))).max(axis=(0, 2))
     i = np.arange(64)
     dist = np.minimum(np.abs(i[:, None] - i[None, :]), 64 - np.abs(i[:, None] - i[None, :]))
     assert np.all(jac[dist > radius] == 0.0)
@@ -84,7 +84,7 @@ def _zone1_jacobian_on_ghosts(two: TwoLevel) -> float:
         new = solver.step(params, fine, 0.0, dt)[0]
         return jnp.stack([new.rho, new.mom[0], new.ener])[:, zone1]
 
-    jac = jax.jacfwd(zone1_after)(ghosts)
+    jac = jax.jit(jax.jacfwd(zone1_after))(ghosts)
     return max(float(np.max(np.abs(np.asarray(j)))) for j in (jac.rho, jac.mom, jac.ener))
 
 

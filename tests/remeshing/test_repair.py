@@ -211,7 +211,7 @@ def test_repair_dependence_stays_within_its_radius():
         m1, e1 = repair_particles(mass, mom0, ener0, x[0][None], x[1])
         return jnp.stack([m1[0], e1])
 
-    jac = np.abs(np.asarray(jax.jacfwd(repaired)(jnp.stack([mom[0], ener])))).max(axis=(0, 2))
+    jac = np.abs(np.asarray(jax.jit(jax.jacfwd(repaired))(jnp.stack([mom[0], ener])))).max(axis=(0, 2))
     dist = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :])
     assert REPAIR_RADIUS == 8
     assert np.all(jac[dist > REPAIR_RADIUS] == 0.0)
@@ -336,7 +336,7 @@ def test_split_repair_keeps_each_group_to_itself():
         return jnp.stack([m1[0], e1])
 
     x = jnp.stack([mom[0], ener])
-    jac = np.abs(np.asarray(jax.jacfwd(repaired)(x, groups))).max(axis=(0, 2))
+    jac = np.abs(np.asarray(jax.jit(jax.jacfwd(repaired))(x, groups))).max(axis=(0, 2))
     g = np.asarray(groups)
     assert np.all(jac[g][:, ~g] == 0.0) and np.all(jac[~g][:, g] == 0.0)
     out = repaired(x, groups)
