@@ -14,6 +14,9 @@ FAST_COMPILE = {"xla_backend_optimization_level": 0}
 """XLA's backend optimisation off, for tests whose time is the compile's: the values, gradients and central
 differences of each comparison are compiled alike."""
 
+FAST_COMPILE_FLAGS = " ".join(f"--{k}={v}" for k, v in FAST_COMPILE.items())
+"""`FAST_COMPILE` as XLA_FLAGS, for the tests that compile in a child process (notebooks, several devices)."""
+
 
 def fast_jit(fn):
     """`eqx.filter_jit(fn)` compiled with `FAST_COMPILE`."""

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import pytest
+from helpers import FAST_COMPILE_FLAGS
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ["quickstart", "paper_noh", "speed_vs_accuracy", "where_methods_fail"]
@@ -16,10 +17,6 @@ EXPECT = {
     "where_methods_fail": ["123", "leblanc", "lax", "sedov", "stability map"],
 }
 """Text each notebook must print: the parts a reader is promised."""
-
-FAST_COMPILE = "--xla_backend_optimization_level=0"
-"""The kernels compile with XLA's backend optimisation off: compiling is most of a small notebook's time, and this
-halves it (noh_polar at 64 rings: 28 s against 49 s, the result equal to 2e-14). A person's run keeps the default."""
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
@@ -37,7 +34,8 @@ def test_notebook_runs_at_small_size(name, monkeypatch, tmp_path):
     monkeypatch.setenv("PGAMR_NOTEBOOK_SMALL", "1")
     monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the kernel imports this checkout's package
     monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
-    monkeypatch.setenv("XLA_FLAGS", FAST_COMPILE)
+    # compiling is most of a small notebook's time; a person's run keeps XLA's default optimisation
+    monkeypatch.setenv("XLA_FLAGS", FAST_COMPILE_FLAGS)
     nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     where = {"metadata": {"path": str(tmp_path)}}  # outputs the notebook writes go to a temporary folder
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3", resources=where)

@@ -15,19 +15,18 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import FAST_COMPILE_FLAGS
 
 from pgamr_jax import ConfigError, build, load_config
 from pgamr_jax.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
-FAST_COMPILE = "--xla_backend_optimization_level=0"
-"""The subprocesses compile with XLA's backend optimisation off (half the compile time; both sides of every
-comparison are compiled alike)."""
 
 
 @pytest.fixture(scope="module")
 def sharded():
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count=4 {FAST_COMPILE}", PYTHONPATH=str(ROOT))
+    flags = f"--xla_force_host_platform_device_count=4 {FAST_COMPILE_FLAGS}"
+    env = dict(os.environ, XLA_FLAGS=flags, PYTHONPATH=str(ROOT))
     proc = subprocess.run(
         [sys.executable, str(ROOT / "tests" / "sharded_runs.py")],
         capture_output=True,
@@ -119,7 +118,7 @@ def test_two_processes_run_as_one(tmp_path):
     overrides = ["grid.n=[64]", "time.t_end=0.05"]
     env = dict(
         os.environ,
-        XLA_FLAGS=f"--xla_force_host_platform_device_count=2 {FAST_COMPILE}",
+        XLA_FLAGS=f"--xla_force_host_platform_device_count=2 {FAST_COMPILE_FLAGS}",
         PYTHONPATH=str(ROOT),
         JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
     )
