@@ -212,6 +212,10 @@ overridden (then the overrides are refused)."""
 _EXCLUSIVE = {(t, a): b for t, x, y in _EXCLUSIVE_PAIRS for a, b in ((x, y), (y, x))}
 """Each exclusive key's partner, by (table, key)."""
 
+_COMPANIONS = {("refinement", "window"): ("threshold", "every", "buffer", "across")}
+"""Keys that only go with one key of an exclusive pair: removed with it (a resolved config writes them all, so
+`Config.with_overrides` of an adaptive config to a static block would otherwise refuse its window's keys)."""
+
 
 def _apply_override(raw: dict[str, Any], spec: str) -> None:
     key, sep, value = spec.partition("=")
@@ -228,6 +232,8 @@ def _apply_override(raw: dict[str, Any], spec: str) -> None:
     partner = _EXCLUSIVE.get(tuple(parts))
     if partner is not None:  # --set time.dt=... switches a cfl-run to fixed dt; refinement.extent=... to a static block
         table.pop(partner, None)
+        for companion in _COMPANIONS.get((parts[0], partner), ()):
+            table.pop(companion, None)
 
 
 def _check_exclusive(overrides: Sequence[str]) -> None:

@@ -248,6 +248,20 @@ def test_a_block_override_switches_an_adaptive_preset_to_the_static_block_and_ba
         load_config("noh_paper", ["refinement.window=0.3", "refinement.extent=[0.4]"], presets_dir=CONFIGS)
 
 
+def test_with_overrides_switches_a_resolved_window_to_the_static_block() -> None:
+    """A loaded adaptive config holds its window's resolved keys (threshold, every, buffer): a block override on
+    it removes them with the window, so `Config.with_overrides` gives what the same override at load time gives."""
+    adaptive = load_config("noh_paper_cold", presets_dir=CONFIGS)
+    assert adaptive.refinement.threshold is not None
+    static = adaptive.with_overrides("refinement.extent=[0.22]")
+    assert (
+        static.refinement == load_config("noh_paper_cold", ["refinement.extent=[0.22]"], presets_dir=CONFIGS).refinement
+    )
+    assert static.refinement.threshold is None and static.refinement.every is None
+    again = static.with_overrides("refinement.window=0.3")
+    assert again.refinement == adaptive.refinement
+
+
 # ------------------------------------------------------------------------------------------
 # errors
 # ------------------------------------------------------------------------------------------
