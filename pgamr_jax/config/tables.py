@@ -396,10 +396,15 @@ class RefinementConfig:
         """The window's width in coarse cells of axis 0 (ConfigError naming `refinement.window` off a face)."""
         lo, hi, n = grid.spec.build(grid).logical_axes[0]
         cells = self.window * n / (hi - lo)
-        if abs(cells - round(cells)) > 1e-9 or not 0 < round(cells) <= n:
+        if abs(cells - round(cells)) > 1e-9:
             raise ConfigError(
-                f"refinement.window: {show(self.window)} is not a whole number of coarse cells ({cells:.6g}) "
-                f"within the grid's {n}"
+                f"refinement.window: {show(self.window)} is not a whole number of coarse cells ({cells:.6g} of "
+                f"width {show((hi - lo) / n)})"
+            )
+        if not 0 < round(cells) <= n:
+            raise ConfigError(
+                f"refinement.window: {show(self.window)} is wider than axis 0 ({round(cells)} coarse cells, the "
+                f"grid has {n})"
             )
         return int(round(cells))
 

@@ -262,6 +262,18 @@ def test_with_overrides_switches_a_resolved_window_to_the_static_block() -> None
     assert again.refinement == adaptive.refinement
 
 
+@pytest.mark.parametrize(
+    ("window", "message"),
+    [
+        ("0.31", "refinement.window: 0.31 is not a whole number of coarse cells (15.5 of width 0.02)"),
+        ("1.5", "refinement.window: 1.5 is wider than axis 0 (75 coarse cells, the grid has 50)"),
+    ],
+)
+def test_a_window_off_the_coarse_faces_or_wider_than_the_axis_is_refused_by_name(window, message):
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        load_config("noh_paper_cold", [f"refinement.window={window}"], presets_dir=CONFIGS)
+
+
 # ------------------------------------------------------------------------------------------
 # errors
 # ------------------------------------------------------------------------------------------
