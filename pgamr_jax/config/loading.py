@@ -23,6 +23,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 from .calibrate import CalibrateConfig
 from .checks import ConfigError, as_table, clean, err, join, no_unknown, plain
 from .tables import (
+    WINDOW_KEYS,
     GridConfig,
     NumericsConfig,
     OutputConfig,
@@ -212,7 +213,7 @@ overridden (then the overrides are refused)."""
 _EXCLUSIVE = {(t, a): b for t, x, y in _EXCLUSIVE_PAIRS for a, b in ((x, y), (y, x))}
 """Each exclusive key's partner, by (table, key)."""
 
-_COMPANIONS = {("refinement", "window"): ("threshold", "every", "buffer", "across")}
+_COMPANIONS = {("refinement", "window"): WINDOW_KEYS}
 """Keys that only go with one key of an exclusive pair: removed with it (a resolved config writes them all, so
 `Config.with_overrides` of an adaptive config to a static block would otherwise refuse its window's keys)."""
 

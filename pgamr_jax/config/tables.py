@@ -339,6 +339,10 @@ class PrecisionConfig:
         as_bool("precision.x64", self.x64)
 
 
+WINDOW_KEYS = ("across", "threshold", "every", "buffer")
+"""The ``[refinement]`` keys that only an adaptive window takes."""
+
+
 @dataclass(frozen=True)
 class RefinementConfig:
     """``[refinement]``: a fine level refined ``ratio`` times in space and time (the paper: 8), either a static
@@ -375,10 +379,8 @@ class RefinementConfig:
         _set(self, "extent", vector()("refinement.extent", self.extent))
         _set(self, "across", vector()("refinement.across", self.across))
         if self.window is None:
-            if self.across:
-                raise ConfigError("refinement.across: only with refinement.window (an adaptive window)")
-            for key in ("threshold", "every", "buffer"):
-                if getattr(self, key) is not None:
+            for key in WINDOW_KEYS:
+                if getattr(self, key) not in (None, ()):
                     raise ConfigError(f"refinement.{key}: only with refinement.window (an adaptive window)")
             return
         if self.extent:
@@ -396,17 +398,17 @@ class RefinementConfig:
         """The window's width in coarse cells of axis 0 (ConfigError naming `refinement.window` off a face)."""
         lo, hi, n = grid.spec.build(grid).logical_axes[0]
         cells = self.window * n / (hi - lo)
-        if abs(cells - round(cells)) > 1e-9:
+        whole = round(cells)
+        if abs(cells - whole) > 1e-9:
             raise ConfigError(
                 f"refinement.window: {show(self.window)} is not a whole number of coarse cells ({cells:.6g} of "
                 f"width {show((hi - lo) / n)})"
             )
-        if not 0 < round(cells) <= n:
+        if not 0 < whole <= n:
             raise ConfigError(
-                f"refinement.window: {show(self.window)} is wider than axis 0 ({round(cells)} coarse cells, the "
-                f"grid has {n})"
+                f"refinement.window: {show(self.window)} is wider than axis 0 ({whole} coarse cells, the grid has {n})"
             )
-        return int(round(cells))
+        return int(whole)
 
     def across_cells(self, grid: GridConfig) -> tuple[tuple[int, int], ...] | None:
         """The window's (start, stop) coarse cells on the axes after axis 0, None for the whole of them
