@@ -4,11 +4,13 @@ sub-steps of the method (ghost fill, remesh, limiter, interpolation, finite diff
 Each op of the compiled step carries the Python stack that created its root instruction; the innermost
 function of that stack found in `SUBSTEPS` names the op's sub-step. With `--vjp` the program profiled is the
 step's vector-Jacobian product (the recomputed forward and the transposed ops, which keep the stack of the forward
-op they transpose), so the backward pass is attributed to the same sub-steps. A fusion that mixes sub-steps is counted
+op they transpose), so the backward pass is attributed to the same sub-steps; with `--jvp K` it is the step's JVP
+with K tangents of the coefficients and the state, batched as `jax.jacfwd` batches them (forward-mode calibration
+carries one per coefficient). A fusion that mixes sub-steps is counted
 under its root's. Times are summed over the threads of XLA's CPU runtime, so on a machine shared with other
 work they add up to more than the step's wall time would be alone; the shares are what the profile is for.
 
-    python -m pgamr_jax.bench.profile [PRESET] [--n 512] [--steps 3] [--set KEY=VALUE ...] [--f32] [--vjp]
+    python -m pgamr_jax.bench.profile [PRESET] [--n 512] [--steps 3] [--set KEY=VALUE ...] [--f32] [--vjp | --jvp K]
 """
 
 from __future__ import annotations
@@ -159,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--f32", action="store_true", help="float32 instead of float64")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--vjp", action="store_true", help="profile the step's VJP (cotangent: the state) instead")
+    ap.add_argument("--jvp", type=int, default=0, metavar="K", help="profile the step's JVP with K tangents instead")
     args = ap.parse_args(argv)
     import jax
 
@@ -179,11 +182,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.vjp:
         step = jax.jit(lambda params, state, ct: jax.vjp(forward, params, state)[1](ct))
         call = (problem.params, problem.initial, problem.initial)
+    elif args.jvp:
+        tangents = jax.tree.map(lambda x: jax.numpy.stack([x] * args.jvp), (problem.params, problem.initial))
+
+        def batched(params, state, tangents):
+            return jax.vmap(lambda t: jax.jvp(forward, (params, state), t)[1])(tangents)
+
+        step, call = jax.jit(batched), (problem.params, problem.initial, tangents)
     else:
         step, call = jax.jit(forward), (problem.params, problem.initial)
     out = profile_step(step, call, args.steps)
     precision = "float32" if args.f32 else "float64"
-    out = {"preset": args.preset, "n": args.n, "precision": precision, "vjp": args.vjp, **out}
+    out = {"preset": args.preset, "n": args.n, "precision": precision, "vjp": args.vjp, "jvp": args.jvp, **out}
     print(json.dumps(out, indent=2))
     return 0
 
