@@ -52,6 +52,12 @@ from .repair import DONOR_RADIUS, REPAIR_RADIUS, repair_particles
 EPS = 0.01
 """Bar states keep at least this fraction of the low-order (hat) state's density and internal energy."""
 
+BOUND_TOLERANCE = 1e-10
+"""Relative size (of the cell's low-order mass) below which a density push and a cell's room to its local bound
+count as zero. Round-off decides their signs and sizes there, differently in a cell and in its mirror image, and
+the fraction min(1, room / |push|) jumps between 0 and 1 on them (the 2D blast lost its symmetry about x = y so).
+With the tolerance a cell on its bound cuts such a face flux whatever sign round-off gives the push."""
+
 EXCHANGE = 1.0 / 6.0
 """Fraction per face of the positive exchange base (the B-spline's weight of a neighbour at rest)."""
 
@@ -253,6 +259,16 @@ def _capped_ratio(num: Array, den: Array) -> Array:
     return jnp.where(inside, ratio, jnp.where(num >= den, 1.0, 0.0))
 
 
+def _room(rho0: Array, rhov: Array, lo: Array, hi: Array) -> Array:
+    """How far the mass rho0 may move toward the bound that the push rhov drives it to. Rooms and pushes below
+    BOUND_TOLERANCE of rho0 count as zero, and a push of zero size meets the nearer bound: the same choice in a cell
+    and in its mirror image, whatever the round-off."""
+    tol = BOUND_TOLERANCE * rho0
+    down, up = rho0 - lo, hi - rho0
+    down, up = jnp.where(down < tol, 0.0, down), jnp.where(up < tol, 0.0, up)
+    return jnp.where(rhov < -tol, down, jnp.where(rhov > tol, up, jnp.minimum(down, up)))
+
+
 def admissible_fraction(base: Array, push: Array, n_mom: int, bounds=None) -> Array:
     """Largest c in [0, 1] (secant bound) with base + c push keeping rho and rho e above EPS of base's
     (and the mass within `bounds` = (lo, hi) when given)."""
@@ -261,8 +277,7 @@ def admissible_fraction(base: Array, push: Array, n_mom: int, bounds=None) -> Ar
     rho0, rhov = base[0], push[0]
     c_rho = jnp.where(rhov < 0.0, _capped_ratio((1.0 - EPS) * rho0, -rhov), 1.0)
     if bounds is not None:
-        lo, hi = bounds
-        room = jnp.where(rhov < 0.0, rho0 - lo, hi - rho0)
+        room = _room(rho0, rhov, *bounds)
         c_rho = jnp.minimum(c_rho, _capped_ratio(room, jnp.abs(rhov)))
     g0 = (1.0 - EPS) * _internal(base, n_mom)
     end = base + c_rho * push

@@ -9,7 +9,16 @@ from pgamr_jax.boundary import Outflow, Reflect
 from pgamr_jax.driver import TimeControl, simulate
 from pgamr_jax.geometry import Radial
 from pgamr_jax.physics import Params
-from pgamr_jax.remeshing import EXCHANGE, AbstractKernel, CubicBSpline, LinearHat, MPrime4, PositiveRemesher, remesh
+from pgamr_jax.remeshing import (
+    EXCHANGE,
+    AbstractKernel,
+    CubicBSpline,
+    LinearHat,
+    MPrime4,
+    PositiveRemesher,
+    positive,
+    remesh,
+)
 from pgamr_jax.remeshing.positive import antidiffusive_fluxes, positive_remesh
 from pgamr_jax.rk import MIDPOINT
 from pgamr_jax.scenes import Riemann
@@ -207,3 +216,23 @@ def test_2d_limiter_on_a_flow_along_one_axis_is_the_1d_limiter(base):
     np.testing.assert_allclose(two[2], 0.0, atol=1e-15)
     equal = np.asarray(positive_remesh(jnp.asarray(lam2), jnp.asarray(q2), 2, **kw2))
     assert np.max(np.abs(equal[0][:, inner] - rows(one)[0][:, inner])) > 1e-3 * np.max(np.abs(one[0]))
+
+
+@pytest.mark.parametrize("push", [1e-17, -1e-17, 0.0])
+def test_a_cell_on_its_bound_keeps_the_face_flux_off_whatever_the_sign_of_a_round_off_push(push):
+    """A cell whose density sits on its upper bound (room up zero; room down one, or round-off short of zero)
+    with a density push of round-off size: the fraction is 0 for either sign of the push, so that a cell and its
+    mirror image, whose round-off differs, make the same choice (the fraction min(1, room / |push|) without the
+    tolerance is 1 for a push of -1e-17 and 0 for +1e-17). A push above the tolerance keeps the old rule: toward
+    the far bound the whole flux passes, toward the bound it is cut."""
+    base = jnp.asarray([[1.0], [0.0], [2.0]])  # m, m u, m E: rho e = 2
+    bounds = (jnp.asarray([0.0]), jnp.asarray([1.0]))  # on the upper bound, one of room below
+
+    def fraction(rho_push, lo=bounds[0]):
+        push = jnp.asarray([[rho_push], [0.0], [0.5]])  # an energy push that positivity alone allows
+        return float(positive.admissible_fraction(base, push, 1, (lo, bounds[1]))[0])
+
+    assert fraction(push) == 0.0
+    assert fraction(push, lo=jnp.asarray([1.0 - 1e-16])) == 0.0  # both rooms at round-off
+    assert fraction(-1e-3) == 1.0 and fraction(1e-3) == 0.0
+    assert fraction(-1e-3, lo=jnp.asarray([1.0 - 1e-16])) == 0.0  # a room of round-off counts as none

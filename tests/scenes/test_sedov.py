@@ -1,11 +1,6 @@
 """Sedov-Taylor blast wave: the exact similarity solution (Kamm & Timmes 2007) and the solver against it."""
 
-import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -18,8 +13,6 @@ from pgamr_jax.exact.sedov import AREA
 from pgamr_jax.remeshing.kernels import LinearHat, MPrime4
 from pgamr_jax.remeshing.positive import EXCHANGE, positive_remesh
 from pgamr_jax.runner import build, run
-
-ROOT = Path(__file__).resolve().parents[2]
 
 GAMMAS_J = [(g, j) for g in (1.4, 5.0 / 3.0) for j in (1, 2, 3)]
 
@@ -222,38 +215,22 @@ def test_spherical_blast_against_the_peer_case_at_n200():
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 1.2 / 200, err
 
 
-QUARTER_DOMAIN = """
-import json, sys
-import jax
-jax.config.update("jax_enable_x64", True)
-import numpy as np
-from pgamr_jax import load_config, run
-result = run(load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.3"]))
-vol = np.asarray(result.problem.solver.geometry.volumes(0))
-before, after = (np.asarray(s.totals(vol)).tolist() for s in (result.problem.initial, result.state))
-json.dump({"failure": result.failure, "before": before, "after": after, **result.errors()}, sys.stdout)
-"""
-
-
 def test_quarter_domain_sedov_is_symmetric_and_conservative():
-    """sedov_2d at 40^2 (h = 0.025) to t = 0.3, compiled without fused multiply-adds (XLA_FLAGS caps the CPU
-    instruction set at AVX, in a fresh process: the flag is read when the backend starts). Symmetry about x = y
-    to the last bit; mass and energy kept to round-off (symmetry planes, gas at rest at the outer edges); L1(rho)
-    <= 0.07, the shock within a cell of the exact 0.411 and the ring-averaged peak at least 2.55 (measured at the
-    preset's cfl 0.8: 0.061, 0.425 and 2.72; at cfl 0.4, twice the steps, L1 was 0.075: the bound catches that).
-    With fused multiply-adds a * b + c * d rounds one product and not the other, so the x and y parts of a sum
-    round differently at 1e-16, and the discrete choices of the limiter and the repair in the
-    near-vacuum centre amplify that (to about 1e-4 .. 1e-3 at t = 0.3): the method itself is symmetric."""
-    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_cpu_max_isa=AVX").strip())
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    out = subprocess.run(
-        [sys.executable, "-c", QUARTER_DOMAIN], env=env, capture_output=True, text=True, timeout=900, check=True
-    )
-    err = json.loads(out.stdout.strip().splitlines()[-1])
-    assert err["failure"] is None
-    before, after = err["before"], err["after"]
+    """sedov_2d at 40^2 (h = 0.025) to t = 0.3, as compiled by default (fused multiply-adds round the x and y
+    parts of a sum differently at 1e-16): symmetric about x = y to 1e-12 (measured 4.1e-15); mass and energy
+    kept to round-off (symmetry planes, gas at rest at the outer edges); L1(rho) <= 0.07, the shock within a cell
+    of the exact 0.411 and the ring-averaged peak at least 2.55 (measured at the preset's cfl 0.8: 0.061, 0.425
+    and 2.72; at cfl 0.4, twice the steps, L1 was 0.075: the bound catches that). Mutation: with the density
+    bounds' round-off tolerance at zero (`positive.BOUND_TOLERANCE`, read when the step is traced) a cell on its
+    bound cuts or passes its face flux on the sign of a round-off push, unlike its mirror image, and the
+    asymmetry is 5.6e-4."""
+    result = run(load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.3"]))
+    assert result.failure is None
+    vol = np.asarray(result.problem.solver.geometry.volumes(0))
+    before, after = (np.asarray(s.totals(vol)) for s in (result.problem.initial, result.state))
     assert abs(after[0] - before[0]) <= 1e-12 * before[0] and abs(after[-1] - before[-1]) <= 1e-12 * before[-1]
-    assert err["asymmetry"] == 0.0, err
+    err = result.errors()
+    assert err["asymmetry"] <= 1e-12, err
     assert err["l1_rho"] <= 0.07 and err["peak_rho"] >= 2.55, err
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 0.025, err
     assert math.isclose(err["shock_radius_exact"], 0.75 * 0.3**0.5, rel_tol=1e-4)

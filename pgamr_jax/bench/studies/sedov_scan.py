@@ -6,9 +6,10 @@ viscosity coefficients (c_q, c_l) on that spherical case (the coefficients are t
 runs jf1uids on the same planar and spherical grids (HLL, MUSCL, minmod, cfl 0.4, float64; a reflecting wall at r = 0;
 it has no 1D cylindrical mode) scored by the same metrics, and `--two-d N` adds sedov_2d at N^2 (the preset's 200^2 is
 slow on CPU), once as compiled by default and once in a child process without fused multiply-adds (XLA_FLAGS caps the
-CPU instruction set at AVX; the flag is read when the backend starts), where the blast stays symmetric about x = y to
-the last bit. Writes benchmarks/results/sedov_scan-<date>.json: per run the overrides, whether it finished, and
-`Result.errors()` (L1 of rho over the grid and over r < 1.25 r_s, shock radius, ring-averaged peak, asymmetry).
+CPU instruction set at AVX; the flag is read when the backend starts): the two rows differ by round-off only, and the
+second is symmetric about x = y to the last bit. Writes benchmarks/results/sedov_scan-<date>.json: per run the
+overrides, whether it finished, and `Result.errors()` (L1 of rho over the grid and over r < 1.25 r_s, shock radius,
+ring-averaged peak, asymmetry).
 """
 
 import argparse
