@@ -54,9 +54,13 @@ EPS = 0.01
 
 BOUND_TOLERANCE = 1e-10
 """Relative size (of the cell's low-order mass) below which a density push and a cell's room to its local bound
-count as zero. Round-off decides their signs and sizes there, differently in a cell and in its mirror image, and
-the fraction min(1, room / |push|) jumps between 0 and 1 on them (the 2D blast lost its symmetry about x = y so).
-With the tolerance a cell on its bound cuts such a face flux whatever sign round-off gives the push."""
+count as zero, or BOUND_TOLERANCE_EPS machine epsilons where that is more (float32). Round-off decides their signs
+and sizes there, differently in a cell and in its mirror image, and the fraction min(1, room / |push|) jumps
+between 0 and 1 on them (the 2D blast lost its symmetry about x = y so). With the tolerance a cell on its bound
+cuts such a face flux whatever sign round-off gives the push."""
+
+BOUND_TOLERANCE_EPS = 100.0
+"""The tolerance's floor in machine epsilons of the working precision (float64's is below BOUND_TOLERANCE)."""
 
 EXCHANGE = 1.0 / 6.0
 """Fraction per face of the positive exchange base (the B-spline's weight of a neighbour at rest)."""
@@ -261,9 +265,9 @@ def _capped_ratio(num: Array, den: Array) -> Array:
 
 def _room(rho0: Array, rhov: Array, lo: Array, hi: Array) -> Array:
     """How far the mass rho0 may move toward the bound that the push rhov drives it to. Rooms and pushes below
-    BOUND_TOLERANCE of rho0 count as zero, and a push of zero size meets the nearer bound: the same choice in a cell
-    and in its mirror image, whatever the round-off."""
-    tol = BOUND_TOLERANCE * rho0
+    the tolerance (BOUND_TOLERANCE of rho0) count as zero, and a push of zero size meets the nearer bound: the
+    same choice in a cell and in its mirror image, whatever the round-off."""
+    tol = max(BOUND_TOLERANCE, BOUND_TOLERANCE_EPS * float(jnp.finfo(rho0.dtype).eps)) * rho0
     down, up = rho0 - lo, hi - rho0
     down, up = jnp.where(down < tol, 0.0, down), jnp.where(up < tol, 0.0, up)
     return jnp.where(rhov < -tol, down, jnp.where(rhov > tol, up, jnp.minimum(down, up)))

@@ -12,7 +12,7 @@ from pgamr_jax.exact import SedovFunctions, sedov_alpha, sedov_shock, sedov_solu
 from pgamr_jax.exact.sedov import AREA
 from pgamr_jax.remeshing.kernels import LinearHat, MPrime4
 from pgamr_jax.remeshing.positive import EXCHANGE, positive_remesh
-from pgamr_jax.runner import build, run
+from pgamr_jax.runner import build, run, set_precision
 
 GAMMAS_J = [(g, j) for g in (1.4, 5.0 / 3.0) for j in (1, 2, 3)]
 
@@ -234,6 +234,18 @@ def test_quarter_domain_sedov_is_symmetric_and_conservative():
     assert err["l1_rho"] <= 0.07 and err["peak_rho"] >= 2.55, err
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 0.025, err
     assert math.isclose(err["shock_radius_exact"], 0.75 * 0.3**0.5, rel_tol=1e-4)
+
+
+def test_quarter_domain_sedov_in_float32_is_symmetric_to_its_round_off(x64):
+    """The same blast in float32 to t = 0.1 (52 steps): symmetric about x = y to 1e-5 (measured 6.2e-7), the
+    density bounds' tolerance being BOUND_TOLERANCE_EPS epsilons of float32 rather than float64's 1e-10, which is
+    below float32's round-off. Mutation: with that floor at zero (`positive.BOUND_TOLERANCE_EPS = 0`, read when the
+    step is traced) the asymmetry is 1.7e-4."""
+    cfg = load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.1", "precision.x64=false"])
+    set_precision(cfg)
+    result = run(cfg)
+    assert result.failure is None and result.state.rho.dtype == jnp.float32
+    assert result.errors()["asymmetry"] <= 1e-5
 
 
 def _mirror(stacked):
