@@ -1,6 +1,11 @@
 """Sedov-Taylor blast wave: the exact similarity solution (Kamm & Timmes 2007) and the solver against it."""
 
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -13,6 +18,8 @@ from pgamr_jax.exact.sedov import AREA
 from pgamr_jax.remeshing.kernels import LinearHat, MPrime4
 from pgamr_jax.remeshing.positive import EXCHANGE, positive_remesh
 from pgamr_jax.runner import build, run, set_precision
+
+ROOT = Path(__file__).resolve().parents[2]
 
 GAMMAS_J = [(g, j) for g in (1.4, 5.0 / 3.0) for j in (1, 2, 3)]
 
@@ -234,6 +241,30 @@ def test_quarter_domain_sedov_is_symmetric_and_conservative():
     assert err["l1_rho"] <= 0.07 and err["peak_rho"] >= 2.55, err
     assert abs(err["shock_radius"] - err["shock_radius_exact"]) <= 0.025, err
     assert math.isclose(err["shock_radius_exact"], 0.75 * 0.3**0.5, rel_tol=1e-4)
+
+
+QUARTER_DOMAIN = """
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+from pgamr_jax import load_config, run
+result = run(load_config("sedov_2d", ["grid.n=[40, 40]", "time.t_end=0.3"]))
+json.dump({"failure": result.failure, **result.errors()}, sys.stdout)
+"""
+
+
+def test_quarter_domain_sedov_without_fused_multiply_adds_is_bitwise_symmetric():
+    """The same blast compiled without fused multiply-adds (XLA_FLAGS caps the CPU instruction set at AVX, in a
+    fresh process: the flag is read when the backend starts): every sum then rounds as its mirror image does, and
+    the blast is symmetric about x = y to the last bit."""
+    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_cpu_max_isa=AVX").strip())
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    out = subprocess.run(
+        [sys.executable, "-c", QUARTER_DOMAIN], env=env, capture_output=True, text=True, timeout=900, check=True
+    )
+    err = json.loads(out.stdout.strip().splitlines()[-1])
+    assert err["failure"] is None
+    assert err["asymmetry"] == 0.0, err
 
 
 def test_quarter_domain_sedov_in_float32_is_symmetric_to_its_round_off(x64):
