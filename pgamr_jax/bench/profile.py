@@ -164,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jvp", type=int, default=0, metavar="K", help="profile the step's JVP with K tangents instead")
     args = ap.parse_args(argv)
     import jax
+    import jax.numpy as jnp
 
     jax.config.update("jax_enable_x64", not args.f32)
     from ..config import load_config
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         step = jax.jit(lambda params, state, ct: jax.vjp(forward, params, state)[1](ct))
         call = (problem.params, problem.initial, problem.initial)
     elif args.jvp:
-        tangents = jax.tree.map(lambda x: jax.numpy.stack([x] * args.jvp), (problem.params, problem.initial))
+        tangents = jax.tree.map(lambda x: jnp.stack([x] * args.jvp), (problem.params, problem.initial))
 
         def batched(params, state, tangents):
             return jax.vmap(lambda t: jax.jvp(forward, (params, state), t)[1])(tangents)

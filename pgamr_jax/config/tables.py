@@ -404,11 +404,15 @@ class RefinementConfig:
                 f"refinement.window: {show(self.window)} is not a whole number of coarse cells ({cells:.6g} of "
                 f"width {show((hi - lo) / n)})"
             )
-        if not 0 < whole <= n:
+        if whole < 1:
+            raise ConfigError(
+                f"refinement.window: {show(self.window)} is narrower than one coarse cell (width {show((hi - lo) / n)})"
+            )
+        if whole > n:
             raise ConfigError(
                 f"refinement.window: {show(self.window)} is wider than axis 0 ({whole} coarse cells, the grid has {n})"
             )
-        return int(whole)
+        return whole
 
     def across_cells(self, grid: GridConfig) -> tuple[tuple[int, int], ...] | None:
         """The window's (start, stop) coarse cells on the axes after axis 0, None for the whole of them

@@ -267,6 +267,7 @@ def test_with_overrides_switches_a_resolved_window_to_the_static_block() -> None
     [
         ("0.31", "refinement.window: 0.31 is not a whole number of coarse cells (15.5 of width 0.02)"),
         ("1.5", "refinement.window: 1.5 is wider than axis 0 (75 coarse cells, the grid has 50)"),
+        ("1e-12", "refinement.window: 1e-12 is narrower than one coarse cell (width 0.02)"),
     ],
 )
 def test_a_window_off_the_coarse_faces_or_wider_than_the_axis_is_refused_by_name(window, message):
