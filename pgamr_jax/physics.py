@@ -90,6 +90,20 @@ def heat_conductivity(params: Params, rho, c, divu, h):
     return rho * h * (params.g1 * c + params.g2 * h * jnp.abs(divu))
 
 
+HEAT_FLUX_DIFFUSION_NUMBER = 0.25
+"""The largest kappa dt / (rho h^2) along an axis of cell length h: half the explicit limit of RK2 on a line (the
+three-point second difference's largest eigenvalue 4 / h^2 times dt within 2), the whole limit when two axes
+both reach it. Noh's conductivity grows with |div u| at a shock and the arc r dtheta of a polar ring shrinks
+toward the origin, so without the cap a fixed dt that is acoustically stable can make the heat flux the unstable
+term. Per axis, not shared between them: a symmetric flow's radial heat flux is then capped as on radial1d."""
+
+
+def capped_conductivity(kappa, rho, h, dt):
+    """kappa, at most HEAT_FLUX_DIFFUSION_NUMBER rho h^2 / dt along an axis of cell length h: the heat flux stays
+    within the explicit stability limit of the step (`HEAT_FLUX_DIFFUSION_NUMBER`)."""
+    return jnp.minimum(kappa, HEAT_FLUX_DIFFUSION_NUMBER * rho * h**2 / dt)
+
+
 def specific_internal_energy(rho, p, gamma):
     """e = p / ((gamma - 1) rho)."""
     return p / ((gamma - 1.0) * rho)

@@ -38,7 +38,16 @@ from jaxtyping import Array, Float
 from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
 from .geometry.base import AbstractGeometry
-from .physics import VISCOSITY_RADIUS, Params, heat_conductivity, hyperviscosity, pressure, sound_speed, viscosity
+from .physics import (
+    VISCOSITY_RADIUS,
+    Params,
+    capped_conductivity,
+    heat_conductivity,
+    hyperviscosity,
+    pressure,
+    sound_speed,
+    viscosity,
+)
 from .remeshing import AbstractRemesher, computed_apart, interpolate, remesh, symmetric_sum, volume_defect
 from .rk import ButcherTableau
 from .state import State
@@ -248,10 +257,11 @@ class LevelSolver(AbstractStepper):
         fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None) -> Particles:
+    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None, dt=None) -> Particles:
         """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
         particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes).
-        Without the hyperviscosity, which `hyperviscous_rates` evaluates once a step."""
+        Without the hyperviscosity, which `hyperviscous_rates` evaluates once a step. With the step's `dt`, the heat
+        flux's conductivity is capped at its explicit stability limit (`physics.capped_conductivity`)."""
         geo = self.geometry
         u = fields.mom / fields.rho
         p = pressure(params, fields.rho, fields.mom, fields.ener)
@@ -263,7 +273,14 @@ class LevelSolver(AbstractStepper):
         divu = self._image_sources(divu)[0]
         big_p = p + viscosity(params, fields.rho, c, divu, h)
         e = p / ((params.gamma - 1.0) * fields.rho)
-        heat = geo.diffusion(heat_conductivity(params, fields.rho, c, divu, h), e)
+        kappa = heat_conductivity(params, fields.rho, c, divu, h)
+        capped = None
+        if dt is not None:
+
+            def capped(k, a):
+                return capped_conductivity(k, fields.rho, geo.axis_spacing(a, self.ghost), dt)
+
+        heat = geo.diffusion(kappa, e, capped)
         s_mom = -geo.gradient(big_p) / fields.ratio
         s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
         # where the volume defect is corrected, the volume source takes the conservative share too: the particles'
@@ -396,7 +413,7 @@ class LevelSolver(AbstractStepper):
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
-                k = _plus(self.rates(params, fields, lam, mass, y, moved=s > 0), hyper)
+                k = _plus(self.rates(params, fields, lam, mass, y, moved=s > 0, dt=dt), hyper)
                 # an update slice, not .at[s].set: that scatter became a bounds-checked select over all the rates
                 return jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
 
@@ -426,7 +443,7 @@ class LevelSolver(AbstractStepper):
             if s < scheme.stages:
                 if s > 0:
                     fields = self.stage_fields(params, conserved, volume, t + scheme.c[s] * dt)
-                ks.append(_plus(self.rates(params, fields, lam, mass, y), hyper))
+                ks.append(_plus(self.rates(params, fields, lam, mass, y, dt=dt), hyper))
         return ks, conserved, max_lam, min_jac
 
     def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:

@@ -32,8 +32,11 @@ def _random_state(params: Params, geometry, seed: int) -> State:
 
 
 def _params() -> Params:
-    """Viscosity and heat flux on, so that every operator of the step has its full radius."""
-    return Params.make(1.4, 1.0, 0.5, 0.5, 2.0, dtype=jnp.float64)
+    """Viscosity and heat flux on, so that every operator of the step has its full radius. g1 and g2 are small
+    enough that at these states' sound speeds (up to 3.8) and dt = 0.4 h the heat flux stays under its stability
+    cap (`physics.capped_conductivity`): a capped conductivity no longer depends on c and div u, and zone 2's
+    last cells would not be seen to couple."""
+    return Params.make(1.4, 1.0, 0.5, 0.1, 0.4, dtype=jnp.float64)
 
 
 def _periodic_1d(n: int, kernel: str = "mp4", rk: str = "rk2", limiter: str = "none"):
@@ -94,7 +97,7 @@ def test_zone2_width_is_load_bearing():
 
     Measured at this state: zone 2 of 9 and 8 cells still shows no coupling (the last cells of the bound need a
     particle whose velocity reverses within the step at a particular place, which the single-level test above
-    produces but this block edge does not); 7 cells couple at 5e-12, 6 cells at 3e-9."""
+    produces but this block edge does not); 7 cells couple at 8e-13, 6 cells at 3e-10."""
     derived = _two_level_1d()
     assert derived.zone2_width == derived.fine.step_radius == 10
     assert _zone1_jacobian_on_ghosts(derived) == 0.0

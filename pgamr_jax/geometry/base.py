@@ -153,12 +153,16 @@ class AbstractGeometry(eqx.Module):
     def divergence(self, v: Float[Array, " d *padded"]) -> Float[Array, " *padded"]:
         """Divergence of a cell vector field."""
 
-    def diffusion(self, kappa: Float[Array, " *padded"], f: Float[Array, " *padded"]) -> Float[Array, " *padded"]:
+    def diffusion(
+        self, kappa: Float[Array, " *padded"], f: Float[Array, " *padded"], per_axis=None
+    ) -> Float[Array, " *padded"]:
         """div(kappa grad f) in conservative face-flux form: the sum over the logical axes of their face fluxes'
-        net outflow (`axis_flux`, `axis_flux_divergence`)."""
+        net outflow (`axis_flux`, `axis_flux_divergence`). `per_axis(kappa, a)`, if given, turns kappa into the
+        conductivity along axis a (e.g. a stability cap that depends on the axis's cell length)."""
         out = None
         for a in range(self.ndim):
-            term = self.axis_flux_divergence(self.axis_flux(kappa, f, a), a)
+            k = kappa if per_axis is None else per_axis(kappa, a)
+            term = self.axis_flux_divergence(self.axis_flux(k, f, a), a)
             out = term if out is None else out + term
         return out
 

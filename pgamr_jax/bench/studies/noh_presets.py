@@ -23,6 +23,7 @@ CASES = {
     "noh_polar": ("noh_polar", []),
     "noh_cartesian": ("noh_cartesian", []),
     "noh_paper_cold": ("noh_paper_cold", []),
+    "noh_paper_static_block": ("noh_paper_cold", ["refinement.extent=[0.4]"]),
     "noh_paper": ("noh_paper", []),
     "noh_radial_no_heat_flux": ("noh_radial", ["viscosity.g1=0", "viscosity.g2=0"]),
     "noh_spherical": ("noh_spherical", []),
