@@ -257,11 +257,11 @@ class LevelSolver(AbstractStepper):
         fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, moved=None, dt=None) -> Particles:
+    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, dt, moved=None) -> Particles:
         """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
         particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes).
-        Without the hyperviscosity, which `hyperviscous_rates` evaluates once a step. With the step's `dt`, the heat
-        flux's conductivity is capped at its explicit stability limit (`physics.capped_conductivity`)."""
+        Without the hyperviscosity, which `hyperviscous_rates` evaluates once a step. The step's `dt` caps the heat
+        flux's conductivity at its explicit stability limit (`physics.capped_conductivity`)."""
         geo = self.geometry
         u = fields.mom / fields.rho
         p = pressure(params, fields.rho, fields.mom, fields.ener)
@@ -274,13 +274,9 @@ class LevelSolver(AbstractStepper):
         big_p = p + viscosity(params, fields.rho, c, divu, h)
         e = p / ((params.gamma - 1.0) * fields.rho)
         kappa = heat_conductivity(params, fields.rho, c, divu, h)
-        capped = None
-        if dt is not None:
-
-            def capped(k, a):
-                return capped_conductivity(k, fields.rho, geo.axis_spacing(a, self.ghost), dt)
-
-        heat = geo.diffusion(kappa, e, capped)
+        heat = geo.diffusion(
+            kappa, e, lambda k, a: capped_conductivity(k, fields.rho, geo.axis_spacing(a, self.ghost), dt)
+        )
         s_mom = -geo.gradient(big_p) / fields.ratio
         s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
         # where the volume defect is corrected, the volume source takes the conservative share too: the particles'
@@ -413,7 +409,7 @@ class LevelSolver(AbstractStepper):
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
-                k = _plus(self.rates(params, fields, lam, mass, y, moved=s > 0, dt=dt), hyper)
+                k = _plus(self.rates(params, fields, lam, mass, y, dt, moved=s > 0), hyper)
                 # an update slice, not .at[s].set: that scatter became a bounds-checked select over all the rates
                 return jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
 
@@ -443,7 +439,7 @@ class LevelSolver(AbstractStepper):
             if s < scheme.stages:
                 if s > 0:
                     fields = self.stage_fields(params, conserved, volume, t + scheme.c[s] * dt)
-                ks.append(_plus(self.rates(params, fields, lam, mass, y, dt=dt), hyper))
+                ks.append(_plus(self.rates(params, fields, lam, mass, y, dt), hyper))
         return ks, conserved, max_lam, min_jac
 
     def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
