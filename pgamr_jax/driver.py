@@ -66,7 +66,8 @@ class Status(eqx.Module):
 class Carry(eqx.Module):
     """The loop carry: state, time, step count, status, the largest displacement seen (in cells), and the
     retries of CFL mode: `halvings` of dt for the step being tried (0 for a fresh step), `retried_steps` (steps
-    taken only after at least one halving) and `retries` (rejected tries in all)."""
+    taken only after at least one halving) and `retries` (rejected tries in all); `heat_flux_capped_steps`: per
+    level, the steps taken in which its heat flux's conductivity was capped at its stability limit (`StepInfo`)."""
 
     state: State | Levels
     t: Float[Array, ""]
@@ -76,6 +77,7 @@ class Carry(eqx.Module):
     halvings: Int[Array, ""]
     retried_steps: Int[Array, ""]
     retries: Int[Array, ""]
+    heat_flux_capped_steps: Int[Array, " levels"]
 
     @staticmethod
     def start(state: State | Levels, t0: float = 0.0, step0: int = 0) -> Carry:
@@ -84,7 +86,8 @@ class Carry(eqx.Module):
         zero_i = jnp.zeros((), jnp.int32)
         status = Status(zero_i, zero_i, jnp.zeros((), dtype), zero_i, zero_i, zero_i)
         t, step = jnp.asarray(t0, dtype), jnp.asarray(step0, jnp.int32)
-        return Carry(state, t, step, status, jnp.zeros((), dtype), zero_i, zero_i, zero_i)
+        capped = jnp.zeros(len(levels_of(state)), jnp.int32)
+        return Carry(state, t, step, status, jnp.zeros((), dtype), zero_i, zero_i, zero_i, capped)
 
 
 def levels_of(state: State | Levels) -> tuple[State, ...]:
@@ -136,11 +139,17 @@ def _first_bad(state: State | Levels, params: Params, info, guarded=None) -> tup
     return code, level, cell
 
 
+def _level_bits(flags: Int[Array, ""], levels: int) -> Int[Array, " levels"]:
+    """Bit l of `flags` as entry l, for each of `levels` levels."""
+    return (flags >> jnp.arange(levels, dtype=jnp.int32)) & 1
+
+
 def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, retry=False) -> Carry:
     """One step; on failure keep the old state and record the failure (only the first one counts).
 
-    `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo (and
-    optionally `guarded(state)`, the cells the guard checks per level: `AbstractStepper.guarded`);
+    `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo
+    (and optionally `guarded(state)`, the cells the guard checks per level:
+    `AbstractStepper.guarded`);
     `check(new, params, info) -> (code, level, cell)` finds the failure (default: the checks of the level states
     and of StepInfo). `retry` (a bool, possibly traced): a failure is not recorded but counted as a rejected
     try (`carry.halvings` goes up by one, the caller retries with a smaller dt); a good step resets it.
@@ -155,10 +164,11 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, 
 
     def stepped(state):
         new, info = solver.step(params, state, carry.t, dt)
-        return new, StepInfo(jnp.asarray(info.max_displacement, dtype), jnp.asarray(info.min_jacobian, dtype))
+        capped = jnp.asarray(getattr(info, "heat_flux_capped", 0), jnp.int32)  # a stepper's own info may lack it
+        return new, StepInfo(jnp.asarray(info.max_displacement, dtype), jnp.asarray(info.min_jacobian, dtype), capped)
 
     def skipped(state):
-        return state, StepInfo(jnp.zeros((), dtype), jnp.ones((), dtype))
+        return state, StepInfo(jnp.zeros((), dtype), jnp.ones((), dtype), jnp.zeros((), jnp.int32))
 
     new, info = jax.lax.cond(carry.status.ok, stepped, skipped, carry.state)
     if check is None:
@@ -169,6 +179,7 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, 
     good = (code == 0) & carry.status.ok
     state = jax.tree.map(lambda a, b: jnp.where(good, a, b), new, carry.state)
     rejected = carry.status.ok & (code != 0) & retry
+    capped = _level_bits(info.heat_flux_capped, carry.heat_flux_capped_steps.size)
     fresh_failure = carry.status.ok & (code != 0) & ~rejected
     status = jax.tree.map(
         lambda a, b: jnp.where(fresh_failure, a, b),
@@ -184,6 +195,7 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, 
         jnp.where(rejected, carry.halvings + 1, jnp.where(good, 0, carry.halvings)),
         carry.retried_steps + (good & (carry.halvings > 0)).astype(jnp.int32),
         carry.retries + rejected.astype(jnp.int32),
+        carry.heat_flux_capped_steps + jnp.where(good, capped, 0),
     )
 
 

@@ -504,11 +504,7 @@ def subcycle(
         s = k / n
         now = jax.tree.map(lambda o, w: o + s * (w - o), old, new)
         fine, info_f = solver.step(params, overwrite(fine, now), t + k * dt_f, dt_f)
-        info = StepInfo(
-            jnp.maximum(info.max_displacement, info_f.max_displacement),
-            jnp.minimum(info.min_jacobian, info_f.min_jacobian),
-        )
-        return (fine, info), None
+        return (fine, info.merged(info_f.on_level(1))), None
 
     ks = jnp.arange(n, dtype=fine.rho.dtype)
     (fine, info), _ = jax.lax.scan(jax.checkpoint(sub), (fine, info), ks)

@@ -110,6 +110,12 @@ class Halo(AbstractBoundary):
         return jnp.where(self._at_edge(side), self.edge.image_sources(a, axis, side, ghost, lead), a)
 
 
+def _across_slabs(info: StepInfo) -> StepInfo:
+    """The step's diagnostics over all slabs (the levels' capped-heat-flux bits or-ed bit by bit)."""
+    capped = sum(jax.lax.pmax(info.heat_flux_capped & (1 << lev), AXIS) for lev in range(2))
+    return StepInfo(jax.lax.pmax(info.max_displacement, AXIS), jax.lax.pmin(info.min_jacobian, AXIS), capped)
+
+
 def _state_spec() -> State:
     return State(P(AXIS), P(None, AXIS), P(AXIS))
 
@@ -156,7 +162,7 @@ class ShardedLevel(AbstractStepper):
     def step(self, params: Params, state: State, t, dt) -> tuple[State, StepInfo]:
         def local(params, state, t, dt):
             new, info = self.local_solver(jax.lax.axis_index(AXIS)).step(params, state, t, dt)
-            return new, StepInfo(jax.lax.pmax(info.max_displacement, AXIS), jax.lax.pmin(info.min_jacobian, AXIS))
+            return new, _across_slabs(info)
 
         spec = _state_spec()
         return self._map(local, (P(), spec, P(), P()), (spec, P()))(params, state, t, dt)
@@ -279,8 +285,7 @@ class ShardedTwoLevel(AbstractStepper):
                 solver, two.overwrite_zone2, params, levels.fine, info_c, old, new, t, dt, two.time_ratio
             )
             coarse_new = self._restrict(two, params, coarse_new, fine_new, t + dt, index)
-            info = StepInfo(jax.lax.pmax(info.max_displacement, AXIS), jax.lax.pmin(info.min_jacobian, AXIS))
-            return Levels(coarse_new, fine_new), info
+            return Levels(coarse_new, fine_new), _across_slabs(info)
 
         spec = self._spec()
         return self._map(local, (P(), spec, P(), P()), (spec, P()))(params, levels, t, dt)

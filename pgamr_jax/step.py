@@ -28,12 +28,13 @@ push, remesh, the derived radii) read each other's static data; split apart they
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float, Int
 
 from . import operators
 from .boundary import AbstractBoundary, GridFields, fill_ghosts, interior, pad
@@ -67,10 +68,26 @@ class Particles(eqx.Module):
 
 
 class StepInfo(eqx.Module):
-    """Per-step diagnostics over the particles that reach the interior."""
+    """Per-step diagnostics over the particles that reach the interior, and on which levels the heat flux's
+    conductivity was capped at its explicit stability limit (`physics.capped_conductivity`) in an interior cell
+    whose length along the capped axis is at least the viscosity's h (bit l for level l): the coefficients then ask
+    for more heat flux than the step allows, which the summary reports. A stepper without a heat flux leaves it 0."""
 
     max_displacement: Float[Array, ""]
     min_jacobian: Float[Array, ""]
+    heat_flux_capped: Int[Array, ""] | int = 0
+
+    def merged(self, other: StepInfo) -> StepInfo:
+        """The diagnostics of two steps (or levels) together: the worst of each."""
+        return StepInfo(
+            jnp.maximum(self.max_displacement, other.max_displacement),
+            jnp.minimum(self.min_jacobian, other.min_jacobian),
+            self.heat_flux_capped | other.heat_flux_capped,
+        )
+
+    def on_level(self, level: int) -> StepInfo:
+        """A level solver's diagnostics (its flag on bit 0) as those of level `level` of a hierarchy."""
+        return dataclasses.replace(self, heat_flux_capped=self.heat_flux_capped << level)
 
 
 class LevelSolver(AbstractStepper):
@@ -257,11 +274,14 @@ class LevelSolver(AbstractStepper):
         fields = GridFields(m / vol, mom / vol, ener / vol, volume / vol)
         return fill_ghosts(fields, self.boundaries, g, t, self.geometry.centres(g), params)
 
-    def rates(self, params: Params, fields: GridFields, lam, mass, parts: Particles, dt, moved=None) -> Particles:
+    def rates(
+        self, params: Params, fields: GridFields, lam, mass, parts: Particles, dt, moved=None
+    ) -> tuple[Particles, Bool[Array, ""]]:
         """Time derivatives of the particle quantities, evaluated through the grid fields: interpolated to the
         particles at lam (none if lam is None, or where the traced flag `moved` is false: particles on nodes).
         Without the hyperviscosity, which `hyperviscous_rates` evaluates once a step. The step's `dt` caps the heat
-        flux's conductivity at its explicit stability limit (`physics.capped_conductivity`)."""
+        flux's conductivity at its explicit stability limit (`physics.capped_conductivity`); the flag returned
+        says whether the cap bound in an interior cell at least h long along the axis."""
         geo = self.geometry
         u = fields.mom / fields.rho
         p = pressure(params, fields.rho, fields.mom, fields.ener)
@@ -274,9 +294,17 @@ class LevelSolver(AbstractStepper):
         big_p = p + viscosity(params, fields.rho, c, divu, h)
         e = p / ((params.gamma - 1.0) * fields.rho)
         kappa = heat_conductivity(params, fields.rho, c, divu, h)
-        heat = geo.diffusion(
-            kappa, e, lambda k, a: capped_conductivity(k, fields.rho, geo.axis_spacing(a, self.ghost), dt)
-        )
+        bound = []
+
+        def capped(k, axis):
+            h_axis = geo.axis_spacing(axis, self.ghost)
+            k_axis = capped_conductivity(k, fields.rho, h_axis, dt)
+            # reported where the cell is not narrower than h, the length the coefficients are set on: where it is
+            # (a polar ring's arc near the origin) the cap is the grid's, whatever the coefficients
+            bound.append(jnp.any(interior((k_axis < k) & (h_axis >= h), self.ghost)))
+            return k_axis
+
+        heat = geo.diffusion(kappa, e, capped)
         s_mom = -geo.gradient(big_p) / fields.ratio
         s_ener = (heat - geo.divergence(big_p * u)) / fields.ratio
         # where the volume defect is corrected, the volume source takes the conservative share too: the particles'
@@ -292,7 +320,8 @@ class LevelSolver(AbstractStepper):
             else:
                 stacked = jax.lax.cond(moved, lambda f: interpolate(self.kernel, lam, f), lambda f: f, stacked)
             s_mom, s_ener, s_vol = _unstack(stacked, self.geometry.vector_dim, 0, 0)
-        return Particles(parts.mom / mass, parts.vol * s_mom, parts.vol * s_ener, parts.vol * s_vol)
+        rates = Particles(parts.mom / mass, parts.vol * s_mom, parts.vol * s_ener, parts.vol * s_vol)
+        return rates, functools.reduce(jnp.logical_or, bound)
 
     def hyperviscous_rates(self, params: Params, fields0: GridFields, y0: Particles, dt) -> Particles:
         """The hyperviscosity's share of the rates, from the state at the start of the step (particles on the
@@ -361,7 +390,7 @@ class LevelSolver(AbstractStepper):
         """Stages 0 .. `last`: stage 0 takes the rates of the particles on the nodes (no remesh, no
         interpolation); stage s > 0 combines the rates so far with row s of the tableau (row `stages` is b),
         repairs and remeshes, and below the scheme's last stage evaluates its rates. Returns the rates, the
-        remeshed state of stage `last` and the displacement diagnostics.
+        remeshed state of stage `last` and the diagnostics (displacement, Jacobian, heat flux capped).
 
         Unrolled, or with `loop_stages` as one `lax.scan` over the stages, so that the update, repair, remesh and
         rates are compiled once. The loop shortens the compile of a two-level step, which holds two levels' stages,
@@ -384,7 +413,7 @@ class LevelSolver(AbstractStepper):
         blank = jnp.zeros((self.geometry.vector_dim + 2,) + mass.shape, dtype)
 
         def stage(carry, s):
-            ks, max_lam, min_jac, _ = carry
+            ks, max_lam, min_jac, capped, _ = carry
 
             corrects = self.geometry.corrects_volume_defect  # then the remesh returns the volume too
 
@@ -398,7 +427,7 @@ class LevelSolver(AbstractStepper):
             tracked = self._track(max_lam, min_jac, lam, y, vol)
             max_lam, min_jac = jax.tree.map(lambda a, b: jnp.where(s > 0, a, b), tracked, (max_lam, min_jac))
 
-            def with_rates(ks):
+            def with_rates(ks, capped):
                 def remeshed(_):
                     # the volume as `remesh_conserved` remeshes its `extra` fields (plain kernel); apart here, as the
                     # last stage (traced s) needs none, unless the volume-defect correction remeshed it already
@@ -409,16 +438,19 @@ class LevelSolver(AbstractStepper):
                     return self.stage_fields(params, conserved, volume, t + nodes[s] * dt)
 
                 fields = jax.lax.cond(s > 0, remeshed, lambda _: fields0, None)
-                k = _plus(self.rates(params, fields, lam, mass, y, dt, moved=s > 0), hyper)
+                k, bound = self.rates(params, fields, lam, mass, y, dt, moved=s > 0)
+                k = _plus(k, hyper)
                 # an update slice, not .at[s].set: that scatter became a bounds-checked select over all the rates
-                return jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
+                ks = jax.tree.map(lambda a, b: jax.lax.dynamic_update_index_in_dim(a, b, s, 0), ks, k)
+                return ks, capped | bound
 
-            ks = jax.lax.cond(s < n, with_rates, lambda ks: ks, ks)
-            return (ks, max_lam, min_jac, conserved), None
+            ks, capped = jax.lax.cond(s < n, with_rates, lambda ks, capped: (ks, capped), ks, capped)
+            return (ks, max_lam, min_jac, capped, conserved), None
 
         zero = jnp.zeros((), dtype)
-        (ks, max_lam, min_jac, conserved), _ = jax.lax.scan(stage, (ks, zero, zero + 1.0, blank), jnp.arange(last + 1))
-        return ks, conserved, max_lam, min_jac
+        start = (ks, zero, zero + 1.0, jnp.zeros((), bool), blank)
+        (ks, max_lam, min_jac, capped, conserved), _ = jax.lax.scan(stage, start, jnp.arange(last + 1))
+        return ks, conserved, StepInfo(max_lam, min_jac, capped.astype(jnp.int32))
 
     def _unrolled_stages(self, params: Params, mass, y0: Particles, fields0: GridFields, t, dt, last: int, hyper):
         """`_stages` with the stages unrolled (rates kept as a list)."""
@@ -427,6 +459,7 @@ class LevelSolver(AbstractStepper):
         vol = self.geometry.volumes(self.ghost)
         max_lam = jnp.zeros((), dtype=y0.ener.dtype)
         min_jac = jnp.ones((), dtype=y0.ener.dtype)
+        capped = jnp.zeros((), bool)
         ks: list[Particles] = []
         conserved = None
         for s in range(last + 1):
@@ -439,8 +472,10 @@ class LevelSolver(AbstractStepper):
             if s < scheme.stages:
                 if s > 0:
                     fields = self.stage_fields(params, conserved, volume, t + scheme.c[s] * dt)
-                ks.append(_plus(self.rates(params, fields, lam, mass, y, dt), hyper))
-        return ks, conserved, max_lam, min_jac
+                k, bound = self.rates(params, fields, lam, mass, y, dt)
+                ks.append(_plus(k, hyper))
+                capped = capped | bound
+        return ks, conserved, StepInfo(max_lam, min_jac, capped.astype(jnp.int32))
 
     def final_particles(self, params: Params, state: State, t, dt) -> tuple[Array, Particles, Array, StepInfo]:
         """The particles at the end of the step from t, before their remesh: (mass, particles, lam, info), on the
@@ -448,25 +483,26 @@ class LevelSolver(AbstractStepper):
         them; `step` remeshes them as its last stage."""
         mass, y0, fields0 = self._start(params, state, t)
         n = self.scheme.stages
-        ks, _, max_lam, min_jac = self._stages(params, mass, y0, fields0, t, dt, n - 1)
+        ks, _, info = self._stages(params, mass, y0, fields0, t, dt, n - 1)
         if isinstance(ks, list):
             y1 = _combine(y0, dt, self.scheme.b, ks)
         else:
             y1 = _combine_stacked(y0, dt, jnp.asarray(self.scheme.b, dtype=y0.ener.dtype), ks)
         y1 = self._repaired(mass, y0, y1, n)
         lam = self.geometry.logical_displacement(y1.delta, self.ghost)
-        max_lam, min_jac = self._track(max_lam, min_jac, lam, y1, self.geometry.volumes(self.ghost))
-        return mass, y1, lam, StepInfo(max_lam, min_jac)
+        vol = self.geometry.volumes(self.ghost)
+        max_lam, min_jac = self._track(info.max_displacement, info.min_jacobian, lam, y1, vol)
+        return mass, y1, lam, StepInfo(max_lam, min_jac, info.heat_flux_capped)
 
     def step(self, params: Params, state: State, t, dt) -> tuple[State, StepInfo]:
         """Advance the level by dt from time t."""
         g = self.ghost
         mass, y0, fields0 = self._start(params, state, t)
-        _, conserved, max_lam, min_jac = self._stages(params, mass, y0, fields0, t, dt, self.scheme.stages)
+        _, conserved, info = self._stages(params, mass, y0, fields0, t, dt, self.scheme.stages)
         m, mom, ener = _unstack(conserved, 0, self.geometry.vector_dim, 0)
         v = interior(self.geometry.volumes(g), g)
         new = State(*self.geometry.filter_state(interior(m, g) / v, interior(mom, g, 1) / v, interior(ener, g) / v))
-        return new, StepInfo(max_lam, min_jac)
+        return new, info
 
     def _repaired(self, mass, y0: Particles, y: Particles, row) -> Particles:
         """Particles after an update (tableau row `row`, static or traced), with the states that lost positivity

@@ -125,6 +125,7 @@ def test_sod_summary_json(sod_run):
     assert s["wall_s"] >= 0.0 and s["compile_s"] >= 0.0
     assert s["cell_updates_per_s"] > 0.0
     assert s.get("precision", "float64") == "float64"
+    assert s["heat_flux_capped_steps"] == [0]  # Sod has no heat flux: one level, never capped
     l1_rho = s["errors"]["l1_rho"]
     assert math.isfinite(l1_rho) and 0.0 < l1_rho < 0.05
 

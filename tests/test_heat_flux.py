@@ -35,6 +35,22 @@ def test_a_strong_heat_flux_keeps_the_entropy_wave_within_its_range():
     assert e_lo <= e.min() and e.max() <= e_hi, (e.min(), e.max())
 
 
+def test_the_summary_counts_the_steps_whose_heat_flux_was_capped():
+    """On the entropy wave g1 c dt / h is about 1.1 at g1 = 5 (capped in every step) and 0.04 at g1 = 0.2 (never).
+    On the polar grid at g1 = 0.1 the radial number is about 0.015, while near the origin the arc r dtheta is
+    shorter than dr and the angular conductivity is capped in every step: that cap is the grid's, not the
+    coefficients', and is not counted."""
+    wave = ["grid.n=[64]", "time.t_end=0.05"]
+    strong = run(load_config("entropy_wave", [*wave, "viscosity.g1=5.0"]))
+    weak = run(load_config("entropy_wave", [*wave, "viscosity.g1=0.2"]))
+    assert strong.steps > 0 and strong.carry.heat_flux_capped_steps.tolist() == [strong.steps]
+    assert weak.steps > 0 and weak.carry.heat_flux_capped_steps.tolist() == [0]
+    polar = ["grid.n=[40]", "grid.r_max=0.1", "time.t_end=0.01", "viscosity.g1=0.1", "viscosity.g2=0.0"]
+    result = run(load_config("noh_polar", polar))
+    assert result.failure is None and result.steps > 0
+    assert result.carry.heat_flux_capped_steps.tolist() == [0]
+
+
 def test_calibrated_coefficients_keep_the_polar_noh_symmetric():
     """The coefficients that calibrating the paper's run found (c_q = 0.19, c_l = 0.0033, g1 = 0.28, g2 = 3),
     on the polar grid at the paper's dt: near the origin the arc r dtheta is shorter than dr, and uncapped the
@@ -45,3 +61,4 @@ def test_calibrated_coefficients_keep_the_polar_noh_symmetric():
     result = run(load_config("noh_polar", overrides))
     assert result.failure is None
     assert result.errors()["asymmetry"] <= 1e-10
+    assert int(result.carry.heat_flux_capped_steps[0]) > 0  # g2 |div u| dt at the shock is past the limit

@@ -38,6 +38,7 @@ def summary(result: Result) -> dict:
         "max_displacement_cells": float(result.carry.max_displacement),
         "retried_steps": int(result.carry.retried_steps),
         "retries": int(result.carry.retries),
+        "heat_flux_capped_steps": [int(n) for n in result.carry.heat_flux_capped_steps],
         "errors": result.errors() if result.failure is None else {},
         "status": "ok" if result.failure is None else "failed",
         "failure": result.failure,
