@@ -47,6 +47,7 @@ def main() -> None:
             "failure": None if result.failure is None else str(result.failure),
             "time": float(result.time),
             "steps": int(result.steps),
+            "heat_flux_capped_steps": [int(n) for n in result.carry.heat_flux_capped_steps],
             "wall_s": float(result.timings.wall_s),
             "compile_s": float(result.timings.compile_s),
             "errors": {k: float(v) for k, v in result.errors().items()},
