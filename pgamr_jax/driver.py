@@ -148,8 +148,7 @@ def guarded_step(solver: Stepper, params: Params, carry: Carry, dt, check=None, 
     """One step; on failure keep the old state and record the failure (only the first one counts).
 
     `solver` is anything with `step(params, state, t, dt) -> (state, info)`, info with the fields of StepInfo
-    (and optionally `guarded(state)`, the cells the guard checks per level:
-    `AbstractStepper.guarded`);
+    (and optionally `guarded(state)`, the cells the guard checks per level: `AbstractStepper.guarded`);
     `check(new, params, info) -> (code, level, cell)` finds the failure (default: the checks of the level states
     and of StepInfo). `retry` (a bool, possibly traced): a failure is not recorded but counted as a rejected
     try (`carry.halvings` goes up by one, the caller retries with a smaller dt); a good step resets it.

@@ -111,7 +111,8 @@ class Halo(AbstractBoundary):
 
 
 def _across_slabs(info: StepInfo) -> StepInfo:
-    """The step's diagnostics over all slabs (the levels' capped-heat-flux bits or-ed bit by bit)."""
+    """The step's diagnostics over all slabs: the levels' capped-heat-flux bits or-ed bit by bit (a pmax of the
+    whole flag would drop a level's bit where another slab has a higher one), for the one or two levels."""
     capped = sum(jax.lax.pmax(info.heat_flux_capped & (1 << lev), AXIS) for lev in range(2))
     return StepInfo(jax.lax.pmax(info.max_displacement, AXIS), jax.lax.pmin(info.min_jacobian, AXIS), capped)
 

@@ -38,6 +38,7 @@ def compare(name: str, overrides: list[str], devices: int) -> dict:
     out["failure"] = [one.failure, many.failure]
     out["steps"] = [one.steps, many.steps]
     out["time"] = [one.time, many.time]
+    out["heat_flux_capped_steps"] = [r.carry.heat_flux_capped_steps.tolist() for r in results]
     finest = many.states[-1]
     out["spec"] = str(finest.rho.sharding.spec)
     out["devices_used"] = len(finest.rho.sharding.device_set)

@@ -48,6 +48,10 @@ def test_sharded_float64_run_equals_one_device(sharded, case):
     assert out["devices_used"] == 4 and out["spec"] == "P('slabs',)" and out["dtype"] == "float64"
     for field, diff in out["rel_diff"].items():
         assert diff < 1e-12, (field, diff)
+    one, many = out["heat_flux_capped_steps"]
+    assert one == many  # the levels' bits gathered over the slabs
+    if case == "two_level_radial":  # both levels capped in some steps (the coarse dt at the wall): both bits seen
+        assert min(one) > 0, one
 
 
 def test_sharded_float32_runs(sharded):
