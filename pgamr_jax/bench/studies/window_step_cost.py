@@ -40,20 +40,17 @@ def _without_repair(solver):
     return dataclasses.replace(solver, remesher=dataclasses.replace(solver.remesher, repair_particles=False))
 
 
-def _step_program(name: str, overrides: list[str], repair: bool = True):
-    """(a call of the compiled step from the run's state at T_STATE, the problem)."""
+def _state_at(name: str, overrides: list[str]):
+    """The run's state at T_STATE, and the problem built from the config."""
     state = run(load_config(name, [*overrides, f"time.t_end={T_STATE}"])).carry.state
-    cfg = load_config(name, overrides)
-    problem = build(cfg)
-    dt = cfg.time.dt
-    solver = problem.solver if repair else _without_repair(problem.solver)
+    return state, build(load_config(name, overrides))
 
-    def step(params, s):
-        return solver.step(params, s, T_STATE, dt)[0]
 
-    compiled = compile_lowered(jax.jit(step).lower(problem.params, state))
-    jax.block_until_ready(compiled(problem.params, state))
-    return (lambda: jax.block_until_ready(compiled(problem.params, state))), problem
+def _timed(solver, params, state, dt):
+    """A call of `solver`'s step from `state`, compiled as a run's loop is and run once."""
+    compiled = compile_lowered(jax.jit(lambda p, s: solver.step(p, s, T_STATE, dt)[0]).lower(params, state))
+    jax.block_until_ready(compiled(params, state))
+    return lambda: jax.block_until_ready(compiled(params, state))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,20 +59,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     programs = {}
     for n in RADIAL_COUNTS:
-        cut = [f"grid.n=[{n}]", f"grid.r_max={n / 400}"]
-        programs[f"noh_polar n={n}"] = _step_program("noh_polar", cut)[0]
-        programs[f"noh_polar n={n}, no repair"] = _step_program("noh_polar", cut, repair=False)[0]
-    window, problem = _step_program("noh_paper_cold", [])
-    programs["noh_paper_cold coarse step"] = window
-    coarse = problem.solver.coarse
-    coarse_state = run(load_config("noh_paper_cold", [f"time.t_end={T_STATE}"])).carry.state.coarse
-    dt = load_config("noh_paper_cold").time.dt
-    coarse_step = compile_lowered(
-        jax.jit(lambda p, s: coarse.step(p, s, T_STATE, dt)[0]).lower(problem.params, coarse_state)
-    )
-    programs["noh_paper_cold coarse level alone"] = lambda: jax.block_until_ready(
-        coarse_step(problem.params, coarse_state)
-    )
+        state, cut = _state_at("noh_polar", [f"grid.n=[{n}]", f"grid.r_max={n / 400}"])
+        dt = cut.cfg.time.dt
+        programs[f"noh_polar n={n}"] = _timed(cut.solver, cut.params, state, dt)
+        programs[f"noh_polar n={n}, no repair"] = _timed(_without_repair(cut.solver), cut.params, state, dt)
+    levels, problem = _state_at("noh_paper_cold", [])
+    dt = problem.cfg.time.dt
+    programs["noh_paper_cold coarse step"] = _timed(problem.solver, problem.params, levels, dt)
+    programs["noh_paper_cold coarse level alone"] = _timed(problem.solver.coarse, problem.params, levels.coarse, dt)
     best = dict.fromkeys(programs, float("inf"))
     for _ in range(args.rounds):
         for name, call in programs.items():
