@@ -166,7 +166,7 @@ class Polar(AbstractGeometry):
         # Near the origin a particle's angular move of lam_theta cells carries its Cartesian momentum into the
         # next angle, where it has a tangential part: a feedback (gain ~ |u_r| dt / (10 r dtheta) per step) that
         # grows from round-off at the first ring. The pole filter on the displacements removes it.
-        return lam if lowpass is None else lowpass(lam)
+        return lam if lowpass is None else lowpass(lam)[0]
 
     def _face_sums(self, radial_flux, angular_flux, ghost):
         """Net outflow from r-faces (flux per unit chord) and theta-faces (flux per unit length)."""
@@ -225,6 +225,9 @@ class Polar(AbstractGeometry):
         """The pole filter: on rings whose arc r dtheta is shorter than dr, keep the angular Fourier modes
         m <= (n_theta / 2) (r dtheta / dr) (at least m = 0, 1); None where no ring needs it.
 
+        The filter takes several fields and returns them filtered, their rings stacked into one transform pair:
+        the rings are a few rows, so each transform's cost is its call's, not its size's.
+
         With a window, the filtered rows must lie on the first slab (offset 0, checked when the grid is
         decomposed); the other slabs leave their rows as they are."""
         n, g = self.n_theta, ghost
@@ -237,14 +240,22 @@ class Polar(AbstractGeometry):
         mask = jnp.asarray((np.arange(n // 2 + 1)[None, :] <= keep[band_rows][:, None]).astype(float))
         band = slice(band_rows[0], band_rows[-1] + 1)
 
-        def lowpass(a):
-            spec = jnp.fft.rfft(a[..., band, g : g + n], axis=-1)
-            out = jnp.fft.irfft(spec * mask.astype(spec.dtype), n=n, axis=-1)
-            if g:  # the theta ghost columns stay periodic images of the filtered ring
-                out = jnp.concatenate([out[..., n - g :], out, out[..., :g]], axis=-1)
-            if self.window is not None:
-                out = jnp.where(self.window.offset == 0, out, a[..., band, :])
-            return set_slab(a, (slice(None),) * (a.ndim - 2) + (band,), out)
+        def lowpass(*arrays):
+            rings = [a[..., band, g : g + n] for a in arrays]
+            stacked = jnp.concatenate([f.reshape((-1,) + f.shape[-2:]) for f in rings])
+            spec = jnp.fft.rfft(stacked, axis=-1)
+            filtered = jnp.fft.irfft(spec * mask.astype(spec.dtype), n=n, axis=-1)
+            out, start = [], 0
+            for a, f in zip(arrays, rings, strict=True):
+                count = math.prod(f.shape[:-2])
+                ring = filtered[start : start + count].reshape(f.shape)
+                start += count
+                if g:  # the theta ghost columns stay periodic images of the filtered ring
+                    ring = jnp.concatenate([ring[..., n - g :], ring, ring[..., :g]], axis=-1)
+                if self.window is not None:
+                    ring = jnp.where(self.window.offset == 0, ring, a[..., band, :])
+                out.append(set_slab(a, (slice(None),) * (a.ndim - 2) + (band,), ring))
+            return tuple(out)
 
         return lowpass
 
@@ -261,9 +272,8 @@ class Polar(AbstractGeometry):
         if lowpass is None:
             return s_vec, s_scalars
         e_r, e_t = self._basis(ghost)
-        comp_r = lowpass(component_sum(s_vec * e_r))
-        comp_t = lowpass(component_sum(s_vec * e_t))
-        return comp_r * e_r + comp_t * e_t, lowpass(s_scalars)
+        comp_r, comp_t, s_scalars = lowpass(component_sum(s_vec * e_r), component_sum(s_vec * e_t), s_scalars)
+        return comp_r * e_r + comp_t * e_t, s_scalars
 
     def filter_state(self, rho, mom, ener):
         """The pole filter on the conserved state of the rings near the origin (modes 0 and 1 kept: each
@@ -272,9 +282,8 @@ class Polar(AbstractGeometry):
         if lowpass is None:
             return rho, mom, ener
         e_r, e_t = self._basis(0)
-        m_r = lowpass(component_sum(mom * e_r))
-        m_t = lowpass(component_sum(mom * e_t))
-        return lowpass(rho), m_r * e_r + m_t * e_t, lowpass(ener)
+        rho, m_r, m_t, ener = lowpass(rho, component_sum(mom * e_r), component_sum(mom * e_t), ener)
+        return rho, m_r * e_r + m_t * e_t, ener
 
     def length_scale(self, ghost):
         return jnp.full((self.shape[0] + 2 * ghost, self.n_theta + 2 * ghost), self.dr)
