@@ -187,6 +187,29 @@ class LevelSolver(AbstractStepper):
             masks.append(rows & clear)
         return jnp.stack(masks)
 
+    @property
+    def received_depth(self) -> int:
+        """Ghost layers whose particles a remesh gives the level's cells anything of: their deposits (`reach`),
+        the limiter's neighbours and, on grids that correct the volume defect, the row whose content its flux
+        takes."""
+        return self.reach + self.remesher.limiter_radius + int(self.geometry.corrects_volume_defect)
+
+    def repair_inert(self) -> np.ndarray | None:
+        """The particles (padded grid) of the outer ghost layers whose rates read past the padded grid (the
+        operators' refilled edge) and which give the level's cells nothing in a remesh (`received_depth`): the
+        repair takes no account of them (`remeshing/repair.py`), so they neither start it nor move energy to or
+        from the others, and the cells do not depend on them at all. None where there is no such layer."""
+        g = self.ghost
+        kept = max(self.received_depth, g - self.operator_radius)
+        if kept >= g:
+            return None
+        shape = self.geometry.shape
+        inert = np.zeros(tuple(n + 2 * g for n in shape), bool)
+        for axis, n in enumerate(shape):
+            index = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(shape))))
+            inert |= (index < -kept) | (index >= n + kept)
+        return inert
+
     def _defect_fronts(self) -> list[int]:
         """Per tableau row, how deep (cells from an open side) the ghosts' influence reaches in the remeshed grid:
         the particles' front (`_repair_fronts`) plus what the remesh reads (reach and limiter)."""
@@ -509,7 +532,9 @@ class LevelSolver(AbstractStepper):
         repaired as the remesher needs (in groups, with open sides: `repair_groups`)."""
         groups = self.repair_groups()
         groups = None if groups is None else jnp.asarray(groups)[row]
-        mom, ener = self.remesher.repair(mass, y0.mom, y0.ener, y.mom, y.ener, groups)
+        inert = self.repair_inert()
+        inert = None if inert is None else jnp.asarray(inert)
+        mom, ener = self.remesher.repair(mass, y0.mom, y0.ener, y.mom, y.ener, groups, inert)
         return Particles(y.delta, mom, ener, y.vol)
 
     def _track(self, max_lam, min_jac, lam, parts: Particles, vol):

@@ -270,11 +270,18 @@ class AbstractRemesher(eqx.Module):
 
     @abc.abstractmethod
     def repair(
-        self, mass: Array, mom0: Array, ener0: Array, mom: Array, ener: Array, groups: Array | None = None
+        self,
+        mass: Array,
+        mom0: Array,
+        ener0: Array,
+        mom: Array,
+        ener: Array,
+        groups: Array | None = None,
+        inert: Array | None = None,
     ) -> tuple[Array, Array]:
         """(m u, m E) of particles after an update from (mom0, ener0), made fit for this remesher (see
-        `repair.py`; `groups` splits the particles into two groups repaired apart); the identity for remeshers
-        that do not promise admissible states."""
+        `repair.py`; `groups` splits the particles into two groups repaired apart, the `inert` ones take no
+        part); the identity for remeshers that do not promise admissible states."""
 
 
 class KernelRemesher(AbstractRemesher):
@@ -282,7 +289,7 @@ class KernelRemesher(AbstractRemesher):
 
     kernel: AbstractKernel
 
-    def repair(self, mass, mom0, ener0, mom, ener, groups=None):
+    def repair(self, mass, mom0, ener0, mom, ener, groups=None, inert=None):
         return mom, ener
 
     def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None, particle_volumes=None):

@@ -469,10 +469,10 @@ class PositiveRemesher(AbstractRemesher):
         """The limiter and the repair compile slowly: a two-level program runs their stages as loops."""
         return True
 
-    def repair(self, mass, mom0, ener0, mom, ener, groups=None):
+    def repair(self, mass, mom0, ener0, mom, ener, groups=None, inert=None):
         if not self.repair_particles:
             return mom, ener
-        return repair_particles(mass, mom0, ener0, mom, ener, groups)
+        return repair_particles(mass, mom0, ener0, mom, ener, groups, inert)
 
     def remesh_conserved(self, lam, conserved, n_mom, extra=None, volumes=None, particle_volumes=None):
         out = positive_remesh(

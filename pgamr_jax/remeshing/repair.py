@@ -34,6 +34,12 @@ their own group only. A fine block splits its particles at the depth that its gh
 has reached by that remesh (`LevelSolver.open_sides`): the repair then widens no step's dependence on the ghosts,
 and zone 2 need not hold its radius.
 
+With `inert` (a boolean mask of the grid) the particles inside it take no part: none is held to a floor, pairs in
+a collision or donates. A level passes its outer ghost layers whose rates read past the padded grid
+(`LevelSolver.repair_inert`): their values are the operators' refilled edge, so they neither start the repair
+over the whole grid (the outermost row of a cold inflow would at every stage) nor move energy to or from the
+particles the level keeps.
+
 Mass is untouched. A particle whose neighbourhood cannot cover its deficit stays below the floor, and the guard
 reports it if the remeshed state is unphysical. The repair runs under `lax.cond` only when some particle is below
 its floor, so the common step pays for one comparison, not for the repair. Every branch is a `jnp.where` with finite
@@ -82,10 +88,17 @@ def _offset(axis: int, ndim: int, k: int) -> tuple[int, ...]:
 
 
 def _collide(
-    mass: Array, floor: Array, mom: Array, ener: Array, axis: int, parity: int, groups: Array | None = None
+    mass: Array,
+    floor: Array,
+    mom: Array,
+    ener: Array,
+    axis: int,
+    parity: int,
+    groups: Array | None = None,
+    inert: Array | None = None,
 ) -> tuple[Array, Array]:
     """One pass of collisions across the faces (i, i + 1) of `axis` with i = parity (mod 2), between partners of
-    the same group."""
+    the same group, neither of them inert."""
     ndim = mass.ndim
     n = mass.shape[axis]
     idx = jnp.arange(n).reshape(tuple(-1 if b == axis else 1 for b in range(ndim)))
@@ -93,6 +106,8 @@ def _collide(
     right_of = _offset(axis, ndim, -1)  # out[j] = f[j + 1]
     if groups is not None:
         left = left & (groups == shift(groups, right_of, 0))
+    if inert is not None:
+        left = left & ~inert & ~shift(inert, right_of, 0)
     m_r = jnp.where(left, shift(mass, right_of, 0), 1.0)
     mom_r = shift(mom, right_of, 1)
     deficit = jnp.maximum(floor - internal_energy(mass, mom, ener), 0.0) * mass
@@ -110,24 +125,28 @@ def _collide(
     return mom - delta + shift(delta, left_of, 1), ener - work + shift(work, left_of, 0)
 
 
-def _sweep(mass: Array, floor: Array, mom: Array, ener: Array, axis: int, groups: Array | None) -> tuple[Array, Array]:
+def _sweep(
+    mass: Array, floor: Array, mom: Array, ener: Array, axis: int, groups: Array | None, inert: Array | None
+) -> tuple[Array, Array]:
     """The even-face pass then the odd-face pass of `axis`, as one loop over the (traced) parity: the passes are
     compiled once (the repair is at every stage of every level; unrolled it was the largest part of the two-level
     program)."""
 
     def one_pass(parity, carry):
-        return _collide(mass, floor, *carry, axis, parity, groups)
+        return _collide(mass, floor, *carry, axis, parity, groups, inert)
 
     return jax.lax.fori_loop(0, 2, one_pass, (mom, ener))
 
 
-def _both_orders(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None) -> tuple[Array, Array]:
+def _both_orders(
+    mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None, inert: Array | None
+) -> tuple[Array, Array]:
     """The mean of the x-first and the y-first collisions (2D), with each axis's sweep compiled once: two turns of
     (P, Q) -> (sweep_y(Q), sweep_x(P)) from (P, Q) = (s, s) give (sweep_y(sweep_x(s)), sweep_x(sweep_y(s)))."""
 
     def turn(_, carry):
         p, q = carry
-        return _sweep(mass, floor, *q, 1, groups), _sweep(mass, floor, *p, 0, groups)
+        return _sweep(mass, floor, *q, 1, groups, inert), _sweep(mass, floor, *p, 0, groups, inert)
 
     x_first, y_first = jax.lax.fori_loop(0, 2, turn, ((mom, ener), (mom, ener)))
     return 0.5 * (x_first[0] + y_first[0]), 0.5 * (x_first[1] + y_first[1])
@@ -163,10 +182,12 @@ def _group_box_sum(f: Array, groups: Array | None) -> Array:
     return jnp.where(groups, inside, outside)
 
 
-def _donate(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None) -> Array:
+def _donate(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None, inert: Array | None) -> Array:
     eps = internal_energy(mass, mom, ener)
     deficit = jnp.maximum(floor - eps, 0.0)
     spare = DONOR_SHARE * jnp.maximum(eps - floor, 0.0)
+    if inert is not None:  # the floor's own rounding may leave an inert particle an ulp below it
+        deficit, spare = jnp.where(inert, 0.0, deficit), jnp.where(inert, 0.0, spare)
     offered = _group_box_sum(spare, groups)
     asked = jnp.where(offered > 0.0, deficit / jnp.where(offered > 0.0, offered, 1.0), 0.0)
     asked_of = _group_box_sum(asked, groups)  # fraction of its spare each donor is asked for
@@ -181,25 +202,32 @@ def repair_particles(
     mom: Float[Array, " d *grid"],
     ener: Float[Array, " *grid"],
     groups: Bool[Array, " *grid"] | None = None,
+    inert: Bool[Array, " *grid"] | None = None,
 ) -> tuple[Array, Array]:
     """(m u, m E) of particles with mass m after an update from (mom0, ener0), repaired so that each keeps at
     least FLOOR of its initial internal energy where collisions and donation can provide it; conservative.
-    `groups`, when given, splits the particles into two groups repaired apart (see the module docstring)."""
+    `groups`, when given, splits the particles into two groups repaired apart; the `inert` ones take no part
+    (see the module docstring)."""
     floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0, unrolled=True), 0.0)
-    needed = jnp.any(internal_energy(mass, mom, ener, unrolled=True) < floor)
+    eps = internal_energy(mass, mom, ener, unrolled=True)
+    if inert is not None:  # an inert particle is at its floor: no deficit, no spare
+        floor = jnp.where(inert, jnp.minimum(floor, eps), floor)
+    needed = jnp.any(eps < floor)
 
-    def unchanged(mass, floor, mom, ener, groups):
+    def unchanged(mass, floor, mom, ener, groups, inert):
         return mom, ener
 
-    return jax.lax.cond(needed, _repair, unchanged, mass, floor, mom, ener, groups)
+    return jax.lax.cond(needed, _repair, unchanged, mass, floor, mom, ener, groups, inert)
 
 
-def _repair(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None) -> tuple[Array, Array]:
+def _repair(
+    mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | None, inert: Array | None = None
+) -> tuple[Array, Array]:
     ndim = mass.ndim
     if ndim == 1:
-        mom, ener = _sweep(mass, floor, mom, ener, 0, groups)
+        mom, ener = _sweep(mass, floor, mom, ener, 0, groups, inert)
     elif ndim == 2:
-        mom, ener = _both_orders(mass, floor, mom, ener, groups)
+        mom, ener = _both_orders(mass, floor, mom, ener, groups, inert)
     else:
         raise NotImplementedError(f"particle repair in {ndim}D")
-    return mom, _donate(mass, floor, mom, ener, groups)
+    return mom, _donate(mass, floor, mom, ener, groups, inert)

@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from pgamr_jax import load_config, runner
-from pgamr_jax.boundary import GridFields
+from pgamr_jax.boundary import GridFields, interior
 from pgamr_jax.hierarchy import CoarseFill, TwoLevel, block_axes
 from pgamr_jax.physics import Params
 from pgamr_jax.remeshing import PositiveRemesher
 from pgamr_jax.remeshing.repair import FLOOR, REPAIR_RADIUS, _collide, internal_energy, repair_particles
 from pgamr_jax.runner import build, run
 from pgamr_jax.state import State
+from pgamr_jax.step import Particles
 from pgamr_jax.xla_options import compile_lowered
 
 
@@ -49,6 +50,105 @@ def test_repair_restores_the_floor_and_conserves(shape):
     axes = tuple(range(1, 1 + len(shape)))
     np.testing.assert_allclose(np.sum(mom1, axis=axes), np.sum(mom, axis=axes), rtol=0, atol=1e-12)
     np.testing.assert_allclose(float(jnp.sum(ener1)), float(jnp.sum(ener)), rtol=1e-14)
+
+
+@pytest.mark.parametrize("shape", [(48,), (20, 20)], ids=["1d", "2d"])
+def test_inert_particles_take_no_part_in_the_repair(shape):
+    """`inert` particles are neither held to the floor nor partners nor donors: with every particle below its
+    floor inert the repair is the identity bit for bit; with half of the grid inert, the others' repaired
+    values do not depend on the inert ones (structural zeros of the Jacobian), the inert keep their values bit
+    for bit, the others end at their floor or above and the totals are kept; a mask with no inert particle is
+    the repair without one."""
+    mass, mom0, ener0, mom, ener = _particles(shape, 1)
+    floor = FLOOR * np.asarray(internal_energy(mass, mom0, ener0))
+    needy = np.asarray(internal_energy(mass, mom, ener)) < floor
+    same = [
+        np.array_equal(np.asarray(a), np.asarray(b))
+        for a, b in zip(
+            repair_particles(mass, mom0, ener0, mom, ener, inert=jnp.asarray(needy)), (mom, ener), strict=True
+        )
+    ]
+    assert all(same)
+    none = repair_particles(mass, mom0, ener0, mom, ener)
+    unmasked = repair_particles(mass, mom0, ener0, mom, ener, inert=jnp.zeros(shape, bool))
+    for a, b in zip(none, unmasked, strict=True):  # round-off: the mask changes XLA's fusion of the 2D sweeps
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0, atol=1e-15 * float(jnp.max(jnp.abs(a))))
+    half = np.indices(shape)[0] >= shape[0] // 2
+    assert needy[half].any() and needy[~half].any()
+    d = len(shape)
+
+    def repaired(x):
+        m1, e1 = repair_particles(mass, mom0, ener0, x[:d], x[d], inert=jnp.asarray(half))
+        return jnp.concatenate([m1, e1[None]])
+
+    x = jnp.concatenate([mom, ener[None]])
+    out = repaired(x)
+    jac = np.abs(np.asarray(jax.jit(jax.jacfwd(repaired))(x))).max(axis=(0, d + 1))
+    assert np.all(jac[~half][:, half] == 0.0)
+    assert np.array_equal(np.asarray(out)[:, half], np.asarray(x)[:, half])
+    after = np.asarray(internal_energy(mass, out[:d], out[d]))
+    assert np.all(after[~half] >= floor[~half] * (1.0 - 1e-9)) and np.any(after[half] < floor[half])
+    axes = tuple(range(1, 1 + d))
+    np.testing.assert_allclose(np.sum(out[:d], axis=axes), np.sum(mom, axis=axes), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(float(jnp.sum(out[d])), float(jnp.sum(ener)), rtol=1e-14)
+
+
+def _ghost_depth(shape: tuple[int, ...], g: int) -> np.ndarray:
+    """Per cell of the padded grid, how many cells it lies outside the interior (0 inside), along any axis."""
+    depth = np.zeros(tuple(n + 2 * g for n in shape), int)
+    for axis, n in enumerate(shape):
+        index = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(shape))))
+        depth = np.maximum(depth, np.maximum(-index, index - (n - 1)))
+    return depth
+
+
+@pytest.mark.parametrize(
+    ("preset", "overrides"),
+    [
+        ("noh_planar", ["grid.n=[16]", 'numerics.limiter="positive"']),
+        ("noh_polar", ["grid.n=[8]", "grid.n_theta=8"]),
+    ],
+    ids=["radial1d", "polar2d"],
+)
+def test_the_cells_do_not_depend_on_the_inert_particles(preset, overrides, monkeypatch):
+    """A level's inert particles (`LevelSolver.repair_inert`: the outer ghost layers whose rates read past the
+    padded grid and whose remesh gives the cells nothing) are what the level's cells after the repair and the
+    remesh do not depend on, from particles that the repair acts on, inert ones among them (structural zeros of
+    the Jacobian); without the mask the repair carries them into the cells. The cells' dependence on the
+    particles reaches no deeper than `received_depth` (a wall's mirror images and an inflow edge both)."""
+    solver = build(load_config(preset, overrides)).solver
+    g, shape, d = solver.ghost, solver.geometry.shape, solver.geometry.vector_dim
+    depth = _ghost_depth(shape, g)
+    kept = max(solver.received_depth, g - solver.operator_radius)
+    inert = solver.repair_inert()
+    assert kept < g and np.array_equal(inert, depth > kept)
+    rng = np.random.default_rng(4)
+    padded = depth.shape
+    mass = jnp.asarray(rng.uniform(0.5, 2.0, padded))
+    vol = solver.geometry.volumes(g)
+    spacing = float(solver.geometry.length_scale(0).min())
+    delta = jnp.asarray(0.45 * spacing * rng.uniform(-1.0, 1.0, (d,) + padded))
+    mom0 = mass[None] * jnp.asarray(rng.normal(size=(d,) + padded))
+    ener0 = 0.5 * jnp.sum(mom0**2, axis=0) / mass + mass * jnp.asarray(rng.uniform(0.5, 1.0, padded))
+    mom = mom0 + mass[None] * jnp.asarray(2.0 * rng.normal(size=(d,) + padded))  # kicks without the energy
+    x = jnp.concatenate([mom, ener0[None]])
+    needy = np.asarray(internal_energy(mass, mom, ener0) < FLOOR * internal_energy(mass, mom0, ener0))
+    assert needy[inert].any() and needy[depth == 0].any()
+
+    def dependence():
+        def received(x):
+            y0 = Particles(delta, mom0, ener0, vol)
+            repaired = solver._repaired(mass, y0, Particles(delta, x[:d], x[d], vol), 0)
+            return interior(solver.remesh_particles(mass, repaired, with_volume=False)[0], g, 1)
+
+        jac = np.abs(np.asarray(jax.jit(jax.jacfwd(received))(x)))
+        return jac.reshape((-1, d + 1) + padded).max(axis=(0, 1))
+
+    with_mask = dependence()
+    assert np.all(with_mask[inert] == 0.0)
+    assert np.all(with_mask[depth > solver.received_depth] == 0.0)
+    monkeypatch.setattr(type(solver), "repair_inert", lambda self: None)
+    assert np.max(dependence()[inert]) > 0.0
 
 
 @pytest.mark.parametrize("shape", [(48,), (20, 20)], ids=["1d", "2d"])
