@@ -7,9 +7,10 @@ window's `ratio` fine sub-steps and the exchange), each from its state at t = T_
 
 A fine window a third of the domain wide would take a third of the uniform run's time if a step cost its cell
 count; the linear fit of the uniform step's time against the radial count says how much of a step costs the same
-at any count. A cut domain's edge takes in cold gas, where the particle repair acts in every step, which it does
-not on the whole domain: the fit is taken on the steps with the repair off (`repair_particles = False`), and both
-are reported. Each program is compiled as a run's loop is (`xla_options`); the programs are timed in turn, round
+at any count. The fit is taken on the steps with the particle repair off (`repair_particles = False`), and both
+are reported: a cut domain's edge takes in cold gas, where the outermost ghost row started the repair in every
+step until the outer ghost layers were made inert in it (`LevelSolver.repair_inert`); on the whole domain it
+does not act. Each program is compiled as a run's loop is (`xla_options`); the programs are timed in turn, round
 after round in one process, and each keeps its minimum. float64.
 """
 
