@@ -177,7 +177,7 @@ class LevelSolver(AbstractStepper):
         for front in self._repair_fronts():
             clear = np.ones(tuple(n + 2 * g for n in shape), bool)
             for axis, ((lo_b, hi_b), n) in enumerate(zip(self.open_sides[1:], shape[1:], strict=True), start=1):
-                depth = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(shape))))
+                depth = _padded_index(shape, axis, g)
                 if lo_b:
                     clear &= depth >= front
                 if hi_b:
@@ -206,7 +206,7 @@ class LevelSolver(AbstractStepper):
         shape = self.geometry.shape
         inert = np.zeros(tuple(n + 2 * g for n in shape), bool)
         for axis, n in enumerate(shape):
-            index = np.arange(-g, n + g).reshape(tuple(-1 if b == axis else 1 for b in range(len(shape))))
+            index = _padded_index(shape, axis, g)
             inert |= (index < -kept) | (index >= n + kept)
         return inert
 
@@ -541,6 +541,12 @@ class LevelSolver(AbstractStepper):
         max_lam = jnp.maximum(max_lam, jnp.max(jnp.abs(self._reaching(lam, 1))))
         min_jac = jnp.minimum(min_jac, jnp.min(self._reaching(parts.vol / vol)))
         return max_lam, min_jac
+
+
+def _padded_index(shape: tuple[int, ...], axis: int, ghost: int) -> np.ndarray:
+    """The interior index of each cell of the padded grid along `axis` (-ghost .. n + ghost - 1), shaped to
+    broadcast over the other axes."""
+    return np.arange(-ghost, shape[axis] + ghost).reshape(tuple(-1 if b == axis else 1 for b in range(len(shape))))
 
 
 def _tableau_rows(scheme: ButcherTableau) -> list[tuple[float, ...]]:

@@ -186,7 +186,7 @@ def _donate(mass: Array, floor: Array, mom: Array, ener: Array, groups: Array | 
     eps = internal_energy(mass, mom, ener)
     deficit = jnp.maximum(floor - eps, 0.0)
     spare = DONOR_SHARE * jnp.maximum(eps - floor, 0.0)
-    if inert is not None:  # the floor's own rounding may leave an inert particle an ulp below it
+    if inert is not None:  # inert particles neither ask nor give (and collide with none: `_collide`)
         deficit, spare = jnp.where(inert, 0.0, deficit), jnp.where(inert, 0.0, spare)
     offered = _group_box_sum(spare, groups)
     asked = jnp.where(offered > 0.0, deficit / jnp.where(offered > 0.0, offered, 1.0), 0.0)
@@ -209,10 +209,8 @@ def repair_particles(
     `groups`, when given, splits the particles into two groups repaired apart; the `inert` ones take no part
     (see the module docstring)."""
     floor = FLOOR * jnp.maximum(internal_energy(mass, mom0, ener0, unrolled=True), 0.0)
-    eps = internal_energy(mass, mom, ener, unrolled=True)
-    if inert is not None:  # an inert particle is at its floor: no deficit, no spare
-        floor = jnp.where(inert, jnp.minimum(floor, eps), floor)
-    needed = jnp.any(eps < floor)
+    below = internal_energy(mass, mom, ener, unrolled=True) < floor
+    needed = jnp.any(below if inert is None else below & ~inert)
 
     def unchanged(mass, floor, mom, ener, groups, inert):
         return mom, ener
